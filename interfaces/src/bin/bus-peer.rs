@@ -1,0 +1,194 @@
+//! `bus-peer`: a small process that speaks the coupling contract, for cross-process tests,
+//! benchmarks and checking a bus by hand.
+//!
+//! - `bus-peer echo`: receives ocean→ice messages from `--from` and publishes each back, decoded
+//!   and re-encoded under its own name, printing `recv <step> <hash of each field>` per message.
+//! - `bus-peer send`: publishes `--count` synthetic ocean messages and exits.
+//! - `bus-peer hold`: declares itself alive, publishes a message every 10 ms until killed.
+//!
+//! Every wait has a timeout; every error exits non-zero with a message.
+
+use std::io::Write;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use interfaces::transport::{self, TransportConfig, zenoh::ZenohConfig};
+use interfaces::{Backend, ComponentName, RunId, Stream, Topic, testkit};
+
+#[derive(Parser, Debug)]
+#[command(
+    version,
+    about = "A peer process on the sea-ice coupling bus (tests, benchmarks, diagnostics)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Args, Debug, Clone)]
+struct Common {
+    /// Transport backend: iceoryx2, zenoh or inproc.
+    #[arg(long, default_value = "iceoryx2")]
+    backend: Backend,
+    /// Run id (topics are seaice/<run>/...).
+    #[arg(long)]
+    run: RunId,
+    /// This peer's component name.
+    #[arg(long)]
+    name: ComponentName,
+    /// zenoh: endpoint(s) to listen on.
+    #[arg(long)]
+    listen: Vec<String>,
+    /// zenoh: endpoint(s) to connect to.
+    #[arg(long)]
+    connect: Vec<String>,
+    /// Seconds to wait for anything before giving up.
+    #[arg(long, default_value_t = 30.0)]
+    timeout: f64,
+}
+
+impl Common {
+    fn open(&self) -> Result<Box<dyn transport::Transport>> {
+        let mut cfg = TransportConfig::new(self.backend, self.run.clone(), self.name.clone());
+        let mut z = ZenohConfig::default();
+        if !self.listen.is_empty() {
+            z.listen.clone_from(&self.listen);
+        }
+        z.connect.clone_from(&self.connect);
+        cfg.zenoh = z;
+        transport::open(&cfg).context("opening the transport")
+    }
+    fn timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.timeout)
+    }
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Echo ocean→ice messages from `--from` back on this peer's own to-ice topic.
+    Echo {
+        #[command(flatten)]
+        common: Common,
+        /// Component whose to-ice topic is echoed.
+        #[arg(long)]
+        from: ComponentName,
+        /// Number of messages to echo, then exit.
+        #[arg(long)]
+        count: u64,
+        /// Do not print per-message hashes (benchmarks).
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Publish synthetic ocean messages.
+    Send {
+        #[command(flatten)]
+        common: Common,
+        /// Messages to send.
+        #[arg(long, default_value_t = 10)]
+        count: u64,
+        /// Grid columns.
+        #[arg(long, default_value_t = 600)]
+        nx: u32,
+        /// Grid rows.
+        #[arg(long, default_value_t = 480)]
+        ny: u32,
+        /// Fields per message (1-6).
+        #[arg(long, default_value_t = 6)]
+        fields: usize,
+        /// Seed of the synthetic values.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Number of subscribers to wait for before the first message.
+        #[arg(long, default_value_t = 1)]
+        subscribers: usize,
+    },
+    /// Stay alive and publish every 10 ms until killed (liveness and cleanup tests).
+    Hold {
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Echo {
+            common,
+            from,
+            count,
+            quiet,
+        } => echo(&common, &from, count, quiet),
+        Command::Send {
+            common,
+            count,
+            nx,
+            ny,
+            fields,
+            seed,
+            subscribers,
+        } => {
+            let mut t = common.open()?;
+            let topic = Topic::new(&common.run, &common.name, Stream::ToIce);
+            let mut publisher = t.publisher(&topic)?;
+            publisher.wait_for_subscribers(subscribers, common.timeout())?;
+            let grid = testkit::cartesian_grid(nx, ny);
+            for step in 0..count {
+                let mut msg = testkit::ocean_message(&common.run, &grid, fields, step, seed);
+                msg.header.producer = common.name.clone();
+                publisher.publish(&msg)?;
+            }
+            // Let the last message drain before the transport is dropped.
+            std::thread::sleep(Duration::from_millis(200));
+            Ok(())
+        }
+        Command::Hold { common } => {
+            let mut t = common.open()?;
+            let topic = Topic::new(&common.run, &common.name, Stream::ToIce);
+            let mut publisher = t.publisher(&topic)?;
+            let grid = testkit::cartesian_grid(64, 64);
+            println!("ready");
+            std::io::stdout().flush()?;
+            let deadline = std::time::Instant::now() + common.timeout();
+            let mut step = 0;
+            while std::time::Instant::now() < deadline {
+                let mut msg = testkit::ocean_message(&common.run, &grid, 2, step, 0);
+                msg.header.producer = common.name.clone();
+                // No subscriber is needed; a full buffer would block up to the send timeout.
+                publisher.publish(&msg)?;
+                step += 1;
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            bail!("hold: not killed within {:?}", common.timeout())
+        }
+    }
+}
+
+fn echo(common: &Common, from: &ComponentName, count: u64, quiet: bool) -> Result<()> {
+    let mut t = common.open()?;
+    let mut sub = t.subscriber(&Topic::new(&common.run, from, Stream::ToIce))?;
+    let mut publisher = t.publisher(&Topic::new(&common.run, &common.name, Stream::ToIce))?;
+    println!("ready");
+    std::io::stdout().flush()?;
+    publisher.wait_for_subscribers(1, common.timeout())?;
+    let mut out = std::io::stdout().lock();
+    for _ in 0..count {
+        let mut msg = sub.receive(common.timeout())?;
+        if !quiet {
+            let (_, set) = msg
+                .body
+                .field_set()
+                .context("echo expects field messages")?;
+            write!(out, "recv {}", msg.header.step)?;
+            for f in &set.fields {
+                write!(out, " {}={:016x}", f.name, testkit::data_hash(&f.data))?;
+            }
+            writeln!(out)?;
+            out.flush()?;
+        }
+        msg.header.producer = common.name.clone();
+        publisher.publish(&msg)?;
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    Ok(())
+}

@@ -1,0 +1,39 @@
+//! # interfaces — the coupling contract of the SPH sea-ice component
+//!
+//! Everything that crosses a process boundary is defined here, and nothing else:
+//! - [`names`]: run ids and component names;
+//! - [`topic`]: topic names `seaice/<run>/<producer>/<stream>`, built in one place;
+//! - [`grid`]: grid descriptions (regular lon/lat, local Cartesian metres);
+//! - [`catalogue`]: every field of every stream with its SI unit and accepted range;
+//! - [`message`]: the messages (header, handshake, field sets, control);
+//! - [`codec`]: serde + bincode with fixed-width little-endian integers, validating decoder;
+//! - [`transport`]: the [`Transport`](transport::Transport) trait and its backends
+//!   (in-process, iceoryx2, zenoh);
+//! - [`signals`]: SIGINT/SIGTERM handling shared by every backend.
+//!
+//! The byte layout is documented in `docs/wire-format.md` at the repository root, with a worked
+//! example that a test checks against this encoder, so that a decoder can be written in another
+//! language without reading Rust.
+
+pub mod catalogue;
+pub mod codec;
+pub mod error;
+pub mod grid;
+pub mod message;
+pub mod names;
+pub mod signals;
+pub mod testkit;
+pub mod topic;
+pub mod transport;
+mod wire;
+
+pub use error::{DecodeError, EncodeError, NameError, ValidationError};
+pub use grid::Grid;
+pub use message::{
+    Body, Control, Direction, Field, FieldSet, FieldSpec, Handshake, Header, Message,
+};
+pub use names::{ComponentName, RunId};
+pub use topic::{Stream, Topic};
+pub use transport::{
+    Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
+};

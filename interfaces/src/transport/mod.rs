@@ -1,0 +1,289 @@
+//! The transport trait and its backends.
+//!
+//! A [`Transport`] is one component's connection to the bus for one run. It makes
+//! [`Publisher`]s and [`Subscriber`]s for [`Topic`]s and tells whether a peer component is alive.
+//! The same contract holds for every backend (the conformance suite in
+//! `interfaces/tests/conformance.rs` checks it for each):
+//! - messages on one topic arrive complete, in order, without loss (publishers block, up to a
+//!   bounded time, when a subscriber falls behind);
+//! - a subscriber receives what is published after it exists; a publisher can wait for its
+//!   subscribers before sending ([`Publisher::wait_for_subscribers`]);
+//! - every receive has a timeout;
+//! - a peer that dies (even by SIGKILL) is reported as [`PeerState::Gone`] within a bounded time;
+//! - runs with different run ids never see each other's messages.
+
+use std::time::Duration;
+
+use thiserror::Error;
+
+use crate::codec;
+use crate::error::{DecodeError, EncodeError};
+use crate::message::Message;
+use crate::names::{ComponentName, RunId};
+use crate::topic::Topic;
+
+pub mod inproc;
+pub mod iox;
+pub mod zenoh;
+
+/// Errors of a transport.
+#[derive(Debug, Error)]
+pub enum TransportError {
+    /// Nothing arrived within the timeout.
+    #[error("no message on {topic} within {timeout:?}")]
+    Timeout {
+        /// The topic waited on.
+        topic: String,
+        /// How long.
+        timeout: Duration,
+    },
+    /// Not enough subscribers appeared in time.
+    #[error("{topic}: {found} of {wanted} subscribers after {timeout:?}")]
+    NoSubscribers {
+        /// The topic.
+        topic: String,
+        /// Found.
+        found: usize,
+        /// Wanted.
+        wanted: usize,
+        /// How long it waited.
+        timeout: Duration,
+    },
+    /// A subscriber did not take a message within the send timeout.
+    #[error("{topic}: a subscriber did not take the message within {timeout:?} (is it alive?)")]
+    SendTimeout {
+        /// The topic.
+        topic: String,
+        /// How long it tried.
+        timeout: Duration,
+    },
+    /// The message does not belong on the topic (stream, run or producer differ).
+    #[error(transparent)]
+    WrongTopic(DecodeError),
+    /// SIGINT or SIGTERM arrived while waiting.
+    #[error("interrupted by a termination request (SIGINT/SIGTERM)")]
+    Interrupted,
+    /// The message could not be encoded.
+    #[error(transparent)]
+    Encode(#[from] EncodeError),
+    /// A message arrived but is not valid; the transport stays usable.
+    #[error("bad message on {topic}: {source}")]
+    Decode {
+        /// The topic.
+        topic: String,
+        /// Why.
+        source: DecodeError,
+    },
+    /// The backend failed.
+    #[error("{backend}: {what}")]
+    Backend {
+        /// Which backend.
+        backend: &'static str,
+        /// What failed.
+        what: String,
+    },
+}
+
+impl TransportError {
+    pub(crate) fn backend(backend: &'static str, what: impl std::fmt::Display) -> Self {
+        TransportError::Backend {
+            backend,
+            what: what.to_string(),
+        }
+    }
+}
+
+/// What is known of a peer component of the same run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PeerState {
+    /// Never seen.
+    Unknown,
+    /// Alive now.
+    Alive,
+    /// Was alive, is no longer (exited or killed).
+    Gone,
+}
+
+/// Which backend a transport uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Backend {
+    /// Channels inside one process.
+    InProcess,
+    /// iceoryx2 zero-copy shared memory (one host).
+    Iceoryx2,
+    /// zenoh over TCP (one or many hosts).
+    Zenoh,
+}
+
+impl Backend {
+    /// Name as used on command lines.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Backend::InProcess => "inproc",
+            Backend::Iceoryx2 => "iceoryx2",
+            Backend::Zenoh => "zenoh",
+        }
+    }
+}
+
+impl std::str::FromStr for Backend {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "inproc" | "in-process" => Ok(Backend::InProcess),
+            "iceoryx2" | "iox" | "shm" => Ok(Backend::Iceoryx2),
+            "zenoh" => Ok(Backend::Zenoh),
+            other => Err(format!(
+                "unknown transport {other:?}; choose iceoryx2, zenoh or inproc"
+            )),
+        }
+    }
+}
+
+/// Publishing end of one topic.
+pub trait Publisher {
+    /// The topic.
+    fn topic(&self) -> &Topic;
+
+    /// Validates, encodes and sends a message. Fails without sending if the message is invalid
+    /// or does not belong on this topic's stream.
+    fn publish(&mut self, msg: &Message) -> Result<(), TransportError>;
+
+    /// Sends bytes that already are an encoded message (replay). They are checked with
+    /// [`codec::decode_for`] first, so nothing invalid leaves this process.
+    fn publish_encoded(&mut self, bytes: &[u8]) -> Result<(), TransportError>;
+
+    /// Number of subscribers currently connected.
+    fn subscriber_count(&mut self) -> Result<usize, TransportError>;
+
+    /// Waits until at least `n` subscribers are connected.
+    fn wait_for_subscribers(&mut self, n: usize, timeout: Duration) -> Result<(), TransportError> {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            let found = self.subscriber_count()?;
+            if found >= n {
+                return Ok(());
+            }
+            if std::time::Instant::now() >= deadline {
+                return Err(TransportError::NoSubscribers {
+                    topic: self.topic().to_string(),
+                    found,
+                    wanted: n,
+                    timeout,
+                });
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+}
+
+/// Receiving end of one topic.
+pub trait Subscriber {
+    /// The topic.
+    fn topic(&self) -> &Topic;
+
+    /// Waits up to `timeout` for the next message and hands its raw bytes to `f` (for
+    /// shared memory: without copying them out first).
+    fn next_with(
+        &mut self,
+        timeout: Duration,
+        f: &mut dyn FnMut(&[u8]),
+    ) -> Result<(), TransportError>;
+
+    /// Receives and decodes the next message.
+    fn receive(&mut self, timeout: Duration) -> Result<Message, TransportError> {
+        let topic = self.topic().clone();
+        let mut out = None;
+        self.next_with(timeout, &mut |b| out = Some(codec::decode_for(b, &topic)))?;
+        match out {
+            Some(Ok(m)) => Ok(m),
+            Some(Err(source)) => Err(TransportError::Decode {
+                topic: self.topic().to_string(),
+                source,
+            }),
+            None => Err(TransportError::backend(
+                "transport",
+                "receive produced no message",
+            )),
+        }
+    }
+
+    /// Receives the next message as bytes, checked to be a valid message of this stream.
+    fn receive_encoded(&mut self, timeout: Duration) -> Result<Vec<u8>, TransportError> {
+        let topic = self.topic().clone();
+        let mut out = None;
+        self.next_with(timeout, &mut |b| {
+            out = Some(codec::decode_for(b, &topic).map(|_| b.to_vec()))
+        })?;
+        match out {
+            Some(Ok(m)) => Ok(m),
+            Some(Err(source)) => Err(TransportError::Decode {
+                topic: self.topic().to_string(),
+                source,
+            }),
+            None => Err(TransportError::backend(
+                "transport",
+                "receive produced no message",
+            )),
+        }
+    }
+}
+
+/// One component's connection to the bus for one run.
+pub trait Transport {
+    /// The backend.
+    fn backend(&self) -> Backend;
+    /// The run.
+    fn run(&self) -> &RunId;
+    /// This component.
+    fn component(&self) -> &ComponentName;
+    /// A publisher for `topic` (normally a topic this component produces).
+    fn publisher(&mut self, topic: &Topic) -> Result<Box<dyn Publisher>, TransportError>;
+    /// A subscriber for `topic`.
+    fn subscriber(&mut self, topic: &Topic) -> Result<Box<dyn Subscriber>, TransportError>;
+    /// Liveness of another component of the same run.
+    fn peer_state(&mut self, peer: &ComponentName) -> Result<PeerState, TransportError>;
+}
+
+/// Checks that `msg` belongs on `topic` before it is sent.
+pub(crate) fn check_topic(topic: &Topic, msg: &Message) -> Result<(), TransportError> {
+    codec::check_belongs(msg, topic).map_err(TransportError::WrongTopic)
+}
+
+/// Settings to open a transport of any backend.
+#[derive(Clone, Debug)]
+pub struct TransportConfig {
+    /// Which backend.
+    pub backend: Backend,
+    /// The run.
+    pub run: RunId,
+    /// This component.
+    pub component: ComponentName,
+    /// How long a publisher keeps trying to hand a message to a full subscriber before it reports
+    /// [`TransportError::SendTimeout`].
+    pub send_timeout: Duration,
+    /// zenoh settings (ignored by the other backends).
+    pub zenoh: zenoh::ZenohConfig,
+}
+
+impl TransportConfig {
+    /// Defaults: 60 s send timeout, zenoh on loopback.
+    pub fn new(backend: Backend, run: RunId, component: ComponentName) -> Self {
+        Self {
+            backend,
+            run,
+            component,
+            send_timeout: Duration::from_secs(60),
+            zenoh: zenoh::ZenohConfig::default(),
+        }
+    }
+}
+
+/// Opens a transport of the configured backend.
+pub fn open(cfg: &TransportConfig) -> Result<Box<dyn Transport>, TransportError> {
+    Ok(match cfg.backend {
+        Backend::InProcess => Box::new(inproc::InProcTransport::new(cfg)?),
+        Backend::Iceoryx2 => Box::new(iox::IoxTransport::new(cfg)?),
+        Backend::Zenoh => Box::new(zenoh::ZenohTransport::new(cfg)?),
+    })
+}

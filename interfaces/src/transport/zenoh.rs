@@ -1,0 +1,361 @@
+//! zenoh backend: publish/subscribe over TCP, one host or many.
+//!
+//! - Peer mode, synchronous API (`.wait()`; no async runtime in the model), multicast scouting
+//!   off. Every peer listens on the endpoints of [`ZenohConfig::listen`] (default: an ephemeral
+//!   loopback port) and connects to [`ZenohConfig::connect`]; gossip over those links lets peers
+//!   that reach one common peer find each other.
+//! - Publishers use blocking congestion control (no drops) and zenoh's default reliable delivery. The low-latency
+//!   transport mode is never enabled (it silently drops messages above ~64 KB).
+//! - Subscriber counting: every subscriber also declares a liveliness token
+//!   `<topic>/subscriber/<id>`, so a publisher can wait for a given number of subscribers before
+//!   its first put (messages published before a subscriber is known are lost).
+//! - Liveness: each transport declares the token `seaice/<run>/<component>/alive`; it vanishes
+//!   when the session closes or its TCP link drops (a killed process).
+
+use std::collections::HashSet;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use zenoh::Wait;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::Sample;
+
+use super::{
+    Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
+    check_topic,
+};
+use crate::codec;
+use crate::message::Message;
+use crate::names::{ComponentName, RunId};
+use crate::topic::Topic;
+
+const NAME: &str = "zenoh";
+const WAIT_SLICE: Duration = Duration::from_millis(100);
+const QUERY_TIMEOUT: Duration = Duration::from_millis(500);
+
+fn err(what: impl std::fmt::Display) -> TransportError {
+    TransportError::backend(NAME, what)
+}
+
+fn check_termination() -> Result<(), TransportError> {
+    if crate::signals::termination_requested() {
+        Err(TransportError::Interrupted)
+    } else {
+        Ok(())
+    }
+}
+
+/// Endpoints of a zenoh peer.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ZenohConfig {
+    /// Endpoints to listen on, e.g. `tcp/127.0.0.1:7447` or `tcp/0.0.0.0:7447` for other hosts.
+    pub listen: Vec<String>,
+    /// Endpoints of other peers to connect to (retried until they appear).
+    pub connect: Vec<String>,
+}
+
+impl Default for ZenohConfig {
+    /// Listen on an ephemeral loopback port, connect to nobody.
+    fn default() -> Self {
+        Self {
+            listen: vec!["tcp/127.0.0.1:0".into()],
+            connect: Vec::new(),
+        }
+    }
+}
+
+impl ZenohConfig {
+    /// A hub on `endpoint`: listens there.
+    pub fn hub(endpoint: &str) -> Self {
+        Self {
+            listen: vec![endpoint.to_owned()],
+            connect: Vec::new(),
+        }
+    }
+    /// A spoke: connects to `endpoint` and listens on an ephemeral loopback port so that gossip
+    /// can link it directly with the other spokes.
+    pub fn spoke(endpoint: &str) -> Self {
+        Self {
+            listen: vec!["tcp/127.0.0.1:0".into()],
+            connect: vec![endpoint.to_owned()],
+        }
+    }
+
+    fn to_zenoh(&self) -> Result<zenoh::Config, TransportError> {
+        let mut c = zenoh::Config::default();
+        let json = |v: &[String]| serde_json_list(v);
+        let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+            c.insert_json5(k, v)
+                .map_err(|e| err(format!("config {k} = {v}: {e}")))
+        };
+        set(&mut c, "mode", "\"peer\"")?;
+        set(&mut c, "scouting/multicast/enabled", "false")?;
+        set(&mut c, "scouting/gossip/enabled", "true")?;
+        set(&mut c, "listen/endpoints", &json(&self.listen))?;
+        set(&mut c, "connect/endpoints", &json(&self.connect))?;
+        set(&mut c, "transport/unicast/lowlatency", "false")?;
+        Ok(c)
+    }
+}
+
+fn serde_json_list(v: &[String]) -> String {
+    let items: Vec<String> = v
+        .iter()
+        .map(|s| format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\"")))
+        .collect();
+    format!("[{}]", items.join(","))
+}
+
+/// One component's zenoh session.
+pub struct ZenohTransport {
+    session: zenoh::Session,
+    run: RunId,
+    component: ComponentName,
+    _alive: LivelinessToken,
+    seen: HashSet<ComponentName>,
+    send_timeout: Duration,
+}
+
+impl std::fmt::Debug for ZenohTransport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ZenohTransport")
+            .field("run", &self.run)
+            .field("component", &self.component)
+            .field("zid", &self.session.zid())
+            .finish()
+    }
+}
+
+static SUBSCRIBER_SEQ: AtomicU64 = AtomicU64::new(0);
+
+impl ZenohTransport {
+    /// Opens the session and declares this component alive.
+    pub fn new(cfg: &TransportConfig) -> Result<Self, TransportError> {
+        crate::signals::install();
+        let session = zenoh::open(cfg.zenoh.to_zenoh()?)
+            .wait()
+            .map_err(|e| err(format!("cannot open session ({:?}): {e}", cfg.zenoh)))?;
+        let alive = session
+            .liveliness()
+            .declare_token(Topic::liveliness_key(&cfg.run, &cfg.component))
+            .wait()
+            .map_err(|e| err(format!("liveliness token: {e}")))?;
+        Ok(Self {
+            session,
+            run: cfg.run.clone(),
+            component: cfg.component.clone(),
+            _alive: alive,
+            seen: HashSet::new(),
+            send_timeout: cfg.send_timeout,
+        })
+    }
+
+    fn count_tokens(&self, key: &str) -> Result<usize, TransportError> {
+        let replies = self
+            .session
+            .liveliness()
+            .get(key)
+            .timeout(QUERY_TIMEOUT)
+            .wait()
+            .map_err(|e| err(format!("liveliness query {key}: {e}")))?;
+        let mut n = 0;
+        while let Ok(reply) = replies.recv() {
+            if reply.result().is_ok() {
+                n += 1;
+            }
+        }
+        Ok(n)
+    }
+}
+
+impl Transport for ZenohTransport {
+    fn backend(&self) -> Backend {
+        Backend::Zenoh
+    }
+    fn run(&self) -> &RunId {
+        &self.run
+    }
+    fn component(&self) -> &ComponentName {
+        &self.component
+    }
+
+    fn publisher(&mut self, topic: &Topic) -> Result<Box<dyn Publisher>, TransportError> {
+        let key = topic.to_string();
+        let publisher = self
+            .session
+            .declare_publisher(key.clone())
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(|e| err(format!("publisher {key}: {e}")))?;
+        Ok(Box::new(ZenohPublisher {
+            topic: topic.clone(),
+            session: self.session.clone(),
+            publisher,
+            tokens: format!("{key}/subscriber/*"),
+            send_timeout: self.send_timeout,
+        }))
+    }
+
+    fn subscriber(&mut self, topic: &Topic) -> Result<Box<dyn Subscriber>, TransportError> {
+        let key = topic.to_string();
+        let subscriber = self
+            .session
+            .declare_subscriber(key.clone())
+            .wait()
+            .map_err(|e| err(format!("subscriber {key}: {e}")))?;
+        let n = SUBSCRIBER_SEQ.fetch_add(1, Ordering::Relaxed);
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(format!("{key}/subscriber/{}-{n}", self.session.zid()))
+            .wait()
+            .map_err(|e| err(format!("subscriber token {key}: {e}")))?;
+        Ok(Box::new(ZenohSubscriber {
+            topic: topic.clone(),
+            subscriber,
+            _token: token,
+        }))
+    }
+
+    fn peer_state(&mut self, peer: &ComponentName) -> Result<PeerState, TransportError> {
+        let alive = self.count_tokens(&Topic::liveliness_key(&self.run, peer))? > 0;
+        Ok(if alive {
+            self.seen.insert(peer.clone());
+            PeerState::Alive
+        } else if self.seen.contains(peer) {
+            PeerState::Gone
+        } else {
+            PeerState::Unknown
+        })
+    }
+}
+
+struct ZenohPublisher {
+    topic: Topic,
+    session: zenoh::Session,
+    publisher: zenoh::pubsub::Publisher<'static>,
+    tokens: String,
+    send_timeout: Duration,
+}
+
+impl ZenohPublisher {
+    fn put(&self, bytes: Vec<u8>) -> Result<(), TransportError> {
+        let t0 = Instant::now();
+        self.publisher
+            .put(bytes)
+            .wait()
+            .map_err(|e| err(format!("put on {}: {e}", self.topic)))?;
+        if t0.elapsed() > self.send_timeout {
+            return Err(TransportError::SendTimeout {
+                topic: self.topic.to_string(),
+                timeout: self.send_timeout,
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Publisher for ZenohPublisher {
+    fn topic(&self) -> &Topic {
+        &self.topic
+    }
+    fn publish(&mut self, msg: &Message) -> Result<(), TransportError> {
+        check_topic(&self.topic, msg)?;
+        self.put(codec::encode_to_vec(msg)?)
+    }
+    fn publish_encoded(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        codec::decode_for(bytes, &self.topic).map_err(|source| TransportError::Decode {
+            topic: self.topic.to_string(),
+            source,
+        })?;
+        self.put(bytes.to_vec())
+    }
+    fn subscriber_count(&mut self) -> Result<usize, TransportError> {
+        let matching = self
+            .publisher
+            .matching_status()
+            .wait()
+            .map_err(|e| err(format!("matching status {}: {e}", self.topic)))?
+            .matching();
+        if !matching {
+            return Ok(0);
+        }
+        let replies = self
+            .session
+            .liveliness()
+            .get(&self.tokens)
+            .timeout(QUERY_TIMEOUT)
+            .wait()
+            .map_err(|e| err(format!("liveliness query {}: {e}", self.tokens)))?;
+        let mut n = 0;
+        while let Ok(reply) = replies.recv() {
+            if reply.result().is_ok() {
+                n += 1;
+            }
+        }
+        Ok(n)
+    }
+    fn wait_for_subscribers(&mut self, n: usize, timeout: Duration) -> Result<(), TransportError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            check_termination()?;
+            let found = self.subscriber_count()?;
+            if found >= n {
+                return Ok(());
+            }
+            if Instant::now() >= deadline {
+                return Err(TransportError::NoSubscribers {
+                    topic: self.topic.to_string(),
+                    found,
+                    wanted: n,
+                    timeout,
+                });
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+struct ZenohSubscriber {
+    topic: Topic,
+    subscriber: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
+    _token: LivelinessToken,
+}
+
+impl Subscriber for ZenohSubscriber {
+    fn topic(&self) -> &Topic {
+        &self.topic
+    }
+    fn next_with(
+        &mut self,
+        timeout: Duration,
+        f: &mut dyn FnMut(&[u8]),
+    ) -> Result<(), TransportError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            check_termination()?;
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(TransportError::Timeout {
+                    topic: self.topic.to_string(),
+                    timeout,
+                });
+            }
+            let wait = (deadline - now).min(WAIT_SLICE);
+            match self
+                .subscriber
+                .recv_timeout(wait)
+                .map_err(|e| err(format!("receive on {}: {e}", self.topic)))?
+            {
+                Some(sample) => {
+                    let bytes = sample.payload().to_bytes();
+                    f(&bytes);
+                    return Ok(());
+                }
+                None => continue,
+            }
+        }
+    }
+}

@@ -1,0 +1,167 @@
+//! Shared helpers of the interfaces integration tests: per-backend transports, unique run ids,
+//! spawning `bus-peer` processes that are killed when the test ends, waits with timeouts.
+
+#![allow(dead_code)]
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, ChildStdout, Command, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use interfaces::transport::{self, Transport, TransportConfig, zenoh::ZenohConfig};
+use interfaces::{Backend, ComponentName, PeerState, RunId};
+
+static SEQ: AtomicU32 = AtomicU32::new(0);
+
+/// A run id unique to this test process and call.
+pub fn unique_run(tag: &str) -> RunId {
+    let n = SEQ.fetch_add(1, Ordering::Relaxed);
+    RunId::new(format!("{tag}-{}-{n}", std::process::id())).unwrap()
+}
+
+/// A free TCP port on loopback (bound and released; good enough for tests).
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Opens transports of one backend that can reach each other: for zenoh, a "hub" listens on a
+/// port chosen for this harness and "spokes" connect to it.
+#[derive(Clone, Debug)]
+pub struct Harness {
+    pub backend: Backend,
+    pub port: u16,
+}
+
+impl Harness {
+    pub fn new(backend: Backend) -> Self {
+        Self {
+            backend,
+            port: free_port(),
+        }
+    }
+
+    pub fn endpoint(&self) -> String {
+        format!("tcp/127.0.0.1:{}", self.port)
+    }
+
+    fn open(&self, run: &RunId, name: &str, zenoh: ZenohConfig) -> Box<dyn Transport> {
+        let mut cfg =
+            TransportConfig::new(self.backend, run.clone(), ComponentName::new(name).unwrap());
+        cfg.zenoh = zenoh;
+        cfg.send_timeout = Duration::from_secs(5);
+        transport::open(&cfg).unwrap_or_else(|e| panic!("open {name}: {e}"))
+    }
+
+    /// The transport that listens (zenoh) — open it first.
+    pub fn hub(&self, run: &RunId, name: &str) -> Box<dyn Transport> {
+        self.open(run, name, ZenohConfig::hub(&self.endpoint()))
+    }
+
+    /// A transport that connects to the hub (zenoh).
+    pub fn spoke(&self, run: &RunId, name: &str) -> Box<dyn Transport> {
+        self.open(run, name, ZenohConfig::spoke(&self.endpoint()))
+    }
+
+    /// Command-line arguments that make a `bus-peer` process a hub or a spoke of this harness.
+    pub fn peer_args(&self, hub: bool) -> Vec<String> {
+        let mut v = vec!["--backend".to_owned(), self.backend.as_str().to_owned()];
+        if self.backend == Backend::Zenoh {
+            if hub {
+                v.extend(["--listen".to_owned(), self.endpoint()]);
+            } else {
+                v.extend(["--connect".to_owned(), self.endpoint()]);
+            }
+        }
+        v
+    }
+}
+
+/// A child process killed (SIGKILL) and reaped when dropped.
+pub struct Peer {
+    pub child: Child,
+    lines: mpsc::Receiver<String>,
+}
+
+impl Peer {
+    /// Starts `bus-peer` with `args`.
+    pub fn spawn(args: &[String]) -> Peer {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_bus-peer"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("spawn bus-peer");
+        let stdout: ChildStdout = child.stdout.take().unwrap();
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines() {
+                let Ok(line) = line else { break };
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        Peer { child, lines: rx }
+    }
+
+    /// The next line the peer prints, within `timeout`.
+    pub fn line(&self, timeout: Duration) -> String {
+        self.lines
+            .recv_timeout(timeout)
+            .unwrap_or_else(|e| panic!("no line from bus-peer within {timeout:?}: {e}"))
+    }
+
+    /// Kills with SIGKILL and reaps.
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+
+    /// Waits for a normal exit within `timeout`; panics on timeout or a non-zero status.
+    pub fn wait_success(&mut self, timeout: Duration) {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                assert!(status.success(), "bus-peer exited with {status}");
+                return;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "bus-peer did not exit within {timeout:?}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// Polls `peer_state` until it equals `want`; returns how long it took, panics after `timeout`.
+pub fn wait_peer_state(
+    t: &mut dyn Transport,
+    peer: &ComponentName,
+    want: PeerState,
+    timeout: Duration,
+) -> Duration {
+    let t0 = Instant::now();
+    loop {
+        let s = t.peer_state(peer).unwrap();
+        if s == want {
+            return t0.elapsed();
+        }
+        assert!(
+            t0.elapsed() < timeout,
+            "peer {peer} still {s:?} (waiting for {want:?}) after {timeout:?}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
