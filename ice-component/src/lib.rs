@@ -1,1 +1,7 @@
+//! # ice-component — the SPH sea-ice model of Wang et al. (2007) as a coupled component
+//!
+//! Layout (see `../shared/DESIGN.md`): physics modules take plain slices and parameter structs
+//! and never touch files, clocks or transports; [`coupling`] is the only module that speaks the
+//! `interfaces` contract; the `seaice` binary decides what to do with errors.
 
+pub mod coupling;

@@ -1,1 +1,251 @@
-fn main() {}
+//! `seaice` — the sea-ice component and its supervisor.
+//!
+//! `seaice run` starts the coupled run: the ocean and the ice as separate processes (this same
+//! executable, with the `ocean` and `ice` subcommands), supervised until both finish; a process
+//! that fails or dies stops the run with its reason. Each role can also be started alone, so an
+//! external model can take the place of the mock.
+
+use std::process::{Child, Command, ExitStatus};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use forcing_mock::driver::{ForcingPlan, run_forcing};
+use forcing_mock::ocean::{OceanParams, ocean_fields};
+use ice_component::coupling::ice_loop::run_ice_loop;
+use interfaces::transport::{self, TransportConfig, zenoh::ZenohConfig};
+use interfaces::{Backend, ComponentName, Direction, RunId, testkit};
+
+#[derive(Parser, Debug)]
+#[command(
+    version,
+    about = "SPH sea-ice model (Wang et al. 2007) as a coupled component"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Args, Debug, Clone)]
+struct Bus {
+    /// Transport: iceoryx2 (shared memory, one host; default) or zenoh (TCP, many hosts).
+    #[arg(long, default_value = "iceoryx2")]
+    transport: Backend,
+    /// Run id (default: seaice-<pid>). Topics are seaice/<run>/<component>/<stream>.
+    #[arg(long)]
+    run_id: Option<RunId>,
+    /// zenoh: endpoints to listen on (default: an ephemeral loopback port).
+    #[arg(long)]
+    listen: Vec<String>,
+    /// zenoh: endpoints to connect to.
+    #[arg(long)]
+    connect: Vec<String>,
+    /// Longest wait for any message, seconds.
+    #[arg(long, default_value_t = 60.0)]
+    timeout: f64,
+}
+
+impl Bus {
+    fn open(&self, run: &RunId, component: ComponentName) -> Result<Box<dyn transport::Transport>> {
+        let mut cfg = TransportConfig::new(self.transport, run.clone(), component);
+        let mut z = ZenohConfig::default();
+        if !self.listen.is_empty() {
+            z.listen.clone_from(&self.listen);
+        }
+        z.connect.clone_from(&self.connect);
+        cfg.zenoh = z;
+        transport::open(&cfg).context("opening the transport")
+    }
+    fn run(&self) -> RunId {
+        self.run_id
+            .clone()
+            .unwrap_or_else(|| RunId::new(format!("seaice-{}", std::process::id())).expect("valid"))
+    }
+    fn timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.timeout)
+    }
+}
+
+#[derive(Args, Debug, Clone)]
+struct Plan {
+    /// Number of coupling steps.
+    #[arg(long, default_value_t = 48)]
+    steps: u64,
+    /// Coupling interval, seconds.
+    #[arg(long, default_value_t = 3600.0)]
+    interval: f64,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// The coupled run: ocean and ice as separate processes, supervised. (For now the ice side
+    /// is the ice-at-rest feedback on the 600×480 Bohai grid; the scene-driven physics follows.)
+    Run {
+        #[command(flatten)]
+        bus: Bus,
+        #[command(flatten)]
+        plan: Plan,
+    },
+    /// The ice component alone (waits for an ocean on the bus).
+    Ice {
+        #[command(flatten)]
+        bus: Bus,
+    },
+    /// The analytic ocean alone (M2 tide on the Bohai grid).
+    Ocean {
+        #[command(flatten)]
+        bus: Bus,
+        #[command(flatten)]
+        plan: Plan,
+    },
+}
+
+fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+fn main() -> Result<()> {
+    interfaces::alloc::keep_freed_memory();
+    init_logging();
+    let cli = Cli::parse();
+    match cli.command {
+        Cmd::Run { bus, plan } => supervise(&bus, &plan),
+        Cmd::Ice { bus } => {
+            let run = bus.run();
+            let mut t = bus.open(&run, ComponentName::ice())?;
+            let s = run_ice_loop(t.as_mut(), bus.timeout())?;
+            println!(
+                "ice: {} steps, {:.1} MB of forcing received, {:.2} ms per step",
+                s.steps,
+                s.forcing_bytes as f64 / 1e6,
+                s.mean_step_s * 1e3
+            );
+            Ok(())
+        }
+        Cmd::Ocean { bus, plan } => {
+            let run = bus.run();
+            let mut t = bus.open(&run, ComponentName::ocean())?;
+            let p = OceanParams {
+                tide_phase_time_s: testkit::CASE_START_S,
+                ..OceanParams::default()
+            };
+            let grid = testkit::bohai_grid();
+            let fp = ForcingPlan {
+                provides: Direction::OceanToIce,
+                feedback: Direction::IceToOcean,
+                grid: grid.clone(),
+                start_time_s: testkit::CASE_START_S,
+                interval_s: plan.interval,
+                steps: plan.steps,
+                timeout: bus.timeout(),
+            };
+            let s = run_forcing(t.as_mut(), &fp, &mut |t_s| ocean_fields(&p, &grid, t_s))?;
+            println!(
+                "ocean: {} steps, feedback fingerprint {:.6e}",
+                s.steps, s.feedback_fingerprint
+            );
+            Ok(())
+        }
+    }
+}
+
+/// A child process killed when dropped (so a failing run leaves nothing behind).
+struct Supervised {
+    name: &'static str,
+    child: Child,
+}
+
+impl Drop for Supervised {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+fn free_port() -> Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port())
+}
+
+fn supervise(bus: &Bus, plan: &Plan) -> Result<()> {
+    let exe = std::env::current_exe().context("locating the seaice executable")?;
+    let run = bus.run();
+    let common = |role: &str| -> Vec<String> {
+        vec![
+            role.to_owned(),
+            "--transport".into(),
+            bus.transport.as_str().into(),
+            "--run-id".into(),
+            run.to_string(),
+            "--timeout".into(),
+            bus.timeout.to_string(),
+        ]
+    };
+    let (mut ice_args, mut ocean_args) = (common("ice"), common("ocean"));
+    for a in [&mut ocean_args] {
+        a.extend([
+            "--steps".into(),
+            plan.steps.to_string(),
+            "--interval".into(),
+            plan.interval.to_string(),
+        ]);
+    }
+    if bus.transport == Backend::Zenoh {
+        // The ice listens (on --listen if given, else a free loopback port); the ocean connects.
+        let hub = match bus.listen.first() {
+            Some(e) => e.clone(),
+            None => format!("tcp/127.0.0.1:{}", free_port()?),
+        };
+        ice_args.extend(["--listen".into(), hub.clone()]);
+        ocean_args.extend(["--connect".into(), hub]);
+    }
+    eprintln!(
+        "seaice run: run id {run}, transport {}, {} coupling steps of {} s (ocean ⇄ ice on the 600×480 Bohai grid)",
+        bus.transport.as_str(),
+        plan.steps,
+        plan.interval
+    );
+    let t0 = Instant::now();
+    let spawn = |name: &'static str, args: &[String]| -> Result<Supervised> {
+        let child = Command::new(&exe)
+            .args(args)
+            .spawn()
+            .with_context(|| format!("starting the {name} process"))?;
+        Ok(Supervised { name, child })
+    };
+    let mut procs = vec![spawn("ice", &ice_args)?, spawn("ocean", &ocean_args)?];
+    let limit = bus.timeout() * 2 + Duration::from_secs_f64(plan.steps as f64 * 10.0);
+    let mut done: Vec<Option<ExitStatus>> = vec![None; procs.len()];
+    while done.iter().any(Option::is_none) {
+        for (k, p) in procs.iter_mut().enumerate() {
+            if done[k].is_none()
+                && let Some(status) = p.child.try_wait()?
+            {
+                done[k] = Some(status);
+                if !status.success() {
+                    bail!(
+                        "the {} process failed ({status}); the run is stopped",
+                        p.name
+                    );
+                }
+            }
+        }
+        if t0.elapsed() > limit {
+            bail!("the run did not finish within {limit:?}; the processes were stopped");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    eprintln!(
+        "seaice run: finished in {:.2} s",
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

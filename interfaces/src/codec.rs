@@ -7,6 +7,8 @@
 //! before anything is allocated, trailing bytes, names, units, grid sizes, finite values within the
 //! catalogue's ranges. Every failure is a [`DecodeError`]; nothing panics.
 
+use std::mem::MaybeUninit;
+
 use bincode::config::{Config, Fixint, LittleEndian, NoLimit};
 
 use crate::catalogue;
@@ -68,8 +70,11 @@ pub fn encoded_len(msg: &Message) -> Result<usize, EncodeError> {
 /// Validates and encodes into a new vector.
 pub fn encode_to_vec(msg: &Message) -> Result<Vec<u8>, EncodeError> {
     let len = checked_len(msg)?;
-    let mut out = vec![0u8; len];
-    encode_unchecked(msg, &mut out)?;
+    let mut out: Vec<u8> = Vec::with_capacity(len);
+    let written = encode_validated_into_uninit(msg, out.spare_capacity_mut())?;
+    debug_assert_eq!(written, len);
+    // SAFETY: the encoder initialised the first `written` bytes of the spare capacity.
+    unsafe { out.set_len(written) };
     Ok(out)
 }
 
@@ -102,6 +107,51 @@ pub fn encode_into(msg: &Message, dst: &mut [u8]) -> Result<usize, EncodeError> 
 /// Encodes a message already checked with [`checked_len`] into `dst`.
 pub fn encode_validated_into(msg: &Message, dst: &mut [u8]) -> Result<usize, EncodeError> {
     encode_unchecked(msg, dst)
+}
+
+/// Encodes a message already checked with [`checked_len`] into possibly uninitialised memory
+/// (a loaned shared-memory sample), returning the number of bytes written. Only the first
+/// returned-count bytes are initialised afterwards.
+pub fn encode_validated_into_uninit(
+    msg: &Message,
+    dst: &mut [MaybeUninit<u8>],
+) -> Result<usize, EncodeError> {
+    let mut w = UninitWriter { buf: dst, pos: 0 };
+    bincode::serde::encode_into_writer(msg, &mut w, config()).map_err(|e| match e {
+        bincode::error::EncodeError::UnexpectedEnd => EncodeError::BufferTooSmall {
+            have: w.buf.len(),
+            need: encoded_len(msg).unwrap_or(usize::MAX),
+        },
+        e => EncodeError::Bincode(e.to_string()),
+    })?;
+    Ok(w.pos)
+}
+
+/// A bincode writer into uninitialised bytes.
+struct UninitWriter<'a> {
+    buf: &'a mut [MaybeUninit<u8>],
+    pos: usize,
+}
+
+impl bincode::enc::write::Writer for UninitWriter<'_> {
+    fn write(&mut self, bytes: &[u8]) -> Result<(), bincode::error::EncodeError> {
+        let end = self
+            .pos
+            .checked_add(bytes.len())
+            .filter(|&e| e <= self.buf.len())
+            .ok_or(bincode::error::EncodeError::UnexpectedEnd)?;
+        // SAFETY: `pos..end` lies inside `buf` (checked above); the source is a distinct,
+        // initialised slice; writing u8 values into MaybeUninit<u8> storage is always allowed.
+        unsafe {
+            std::ptr::copy_nonoverlapping(
+                bytes.as_ptr(),
+                self.buf.as_mut_ptr().add(self.pos).cast::<u8>(),
+                bytes.len(),
+            );
+        }
+        self.pos = end;
+        Ok(())
+    }
 }
 
 fn encode_unchecked(msg: &Message, dst: &mut [u8]) -> Result<usize, EncodeError> {
@@ -279,9 +329,15 @@ fn validate_handshake(hs: &Handshake) -> Result<(), ValidationError> {
 /// Index of the first value outside `[min, max]` (NaN included), if any. The fast path is a
 /// branch-free scan the compiler vectorises; the slow path runs only on failure.
 fn first_out_of_range(data: &[f64], min: f64, max: f64) -> Option<usize> {
-    let ok = data
-        .chunks(512)
-        .all(|c| c.iter().fold(true, |ok, &v| ok & (v >= min) & (v <= max)));
+    let in_range = |c: &[f64]| {
+        let mut m = true;
+        for &v in c {
+            m &= (v >= min) & (v <= max);
+        }
+        m
+    };
+    let mut chunks = data.chunks_exact(16);
+    let ok = chunks.all(in_range) && in_range(chunks.remainder());
     if ok {
         None
     } else {

@@ -15,6 +15,7 @@
 //! example that a test checks against this encoder, so that a decoder can be written in another
 //! language without reading Rust.
 
+pub mod alloc;
 pub mod catalogue;
 pub mod codec;
 pub mod error;

@@ -43,6 +43,9 @@ struct Common {
     /// zenoh: endpoint(s) to connect to.
     #[arg(long)]
     connect: Vec<String>,
+    /// Microseconds a receive polls before sleeping on the wake-up event (0: event only).
+    #[arg(long, default_value_t = 100)]
+    spin_us: u64,
     /// Seconds to wait for anything before giving up.
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
@@ -57,6 +60,7 @@ impl Common {
         }
         z.connect.clone_from(&self.connect);
         cfg.zenoh = z;
+        cfg.receive_spin = Duration::from_micros(self.spin_us);
         transport::open(&cfg).context("opening the transport")
     }
     fn timeout(&self) -> Duration {
@@ -111,6 +115,7 @@ enum Command {
 }
 
 fn main() -> Result<()> {
+    interfaces::alloc::keep_freed_memory();
     let cli = Cli::parse();
     match cli.command {
         Command::Echo {

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use super::{
     Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
-    check_topic,
+    check_topic, wait_for_message,
 };
 use crate::codec;
 use crate::message::Message;
@@ -43,6 +43,7 @@ pub struct InProcTransport {
     run: RunId,
     component: ComponentName,
     send_timeout: Duration,
+    spin: Duration,
     _token: Arc<()>,
 }
 
@@ -59,6 +60,7 @@ impl InProcTransport {
             run: cfg.run.clone(),
             component: cfg.component.clone(),
             send_timeout: cfg.send_timeout,
+            spin: cfg.receive_spin,
             _token: token,
         })
     }
@@ -91,6 +93,7 @@ impl Transport for InProcTransport {
         Ok(Box::new(InProcSubscriber {
             topic: topic.clone(),
             queue,
+            spin: self.spin,
         }))
     }
     fn peer_state(&mut self, peer: &ComponentName) -> Result<PeerState, TransportError> {
@@ -166,6 +169,7 @@ impl Publisher for InProcPublisher {
 struct InProcSubscriber {
     topic: Topic,
     queue: Arc<Queue>,
+    spin: Duration,
 }
 
 impl Subscriber for InProcSubscriber {
@@ -177,28 +181,30 @@ impl Subscriber for InProcSubscriber {
         timeout: Duration,
         f: &mut dyn FnMut(&[u8]),
     ) -> Result<(), TransportError> {
-        let deadline = Instant::now() + timeout;
-        let mut items = self.queue.items.lock().unwrap_or_else(|p| p.into_inner());
-        loop {
-            if let Some(bytes) = items.pop_front() {
-                self.queue.changed.notify_all();
-                drop(items);
-                f(&bytes);
-                return Ok(());
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                return Err(TransportError::Timeout {
-                    topic: self.topic.to_string(),
-                    timeout,
-                });
-            }
-            items = self
-                .queue
-                .changed
-                .wait_timeout(items, deadline - now)
-                .unwrap_or_else(|p| p.into_inner())
-                .0;
-        }
+        let q = &self.queue;
+        let lock = || q.items.lock().unwrap_or_else(|p| p.into_inner());
+        wait_for_message(
+            &self.topic,
+            timeout,
+            self.spin,
+            &mut || {
+                let item = lock().pop_front();
+                match item {
+                    Some(bytes) => {
+                        q.changed.notify_all();
+                        f(&bytes);
+                        Ok(true)
+                    }
+                    None => Ok(false),
+                }
+            },
+            &mut |wait| {
+                let items = lock();
+                if items.is_empty() {
+                    let _ = q.changed.wait_timeout(items, wait);
+                }
+                Ok(())
+            },
+        )
     }
 }

@@ -37,7 +37,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 
 use super::{
     Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
-    check_topic,
+    check_topic, wait_for_message,
 };
 use crate::codec;
 use crate::message::Message;
@@ -49,8 +49,6 @@ const NAME: &str = "iceoryx2";
 pub const SUBSCRIBER_BUFFER: usize = 4;
 /// Slice size a new publisher starts with, bytes (grows by powers of two on demand).
 pub const INITIAL_SLICE: usize = 64 * 1024;
-/// Longest single sleep inside a wait, so termination requests are seen promptly.
-const WAIT_SLICE: Duration = Duration::from_millis(100);
 /// How often a subscriber takes over connections to new publishers.
 pub const CONNECT_PERIOD: Duration = Duration::from_millis(5);
 
@@ -76,6 +74,7 @@ pub struct IoxTransport {
     run: RunId,
     component: ComponentName,
     send_timeout: Duration,
+    spin: Duration,
     seen: HashSet<ComponentName>,
 }
 
@@ -112,6 +111,7 @@ impl IoxTransport {
             run: cfg.run.clone(),
             component: cfg.component.clone(),
             send_timeout: cfg.send_timeout,
+            spin: cfg.receive_spin,
             seen: HashSet::new(),
         })
     }
@@ -218,6 +218,7 @@ impl Transport for IoxTransport {
             topic.clone(),
             subscriber,
             listener,
+            self.spin,
         )))
     }
 
@@ -260,30 +261,23 @@ struct IoxPublisher {
 }
 
 impl IoxPublisher {
-    /// Loans `len` bytes of shared memory, lets `write` fill them, sends and notifies.
+    /// Loans `len` bytes of shared memory, lets `write` fill all of them, sends and notifies.
     fn send_with(
         &mut self,
         len: usize,
-        write: impl FnOnce(&mut [u8]) -> Result<usize, TransportError>,
+        write: impl FnOnce(&mut [MaybeUninit<u8>]) -> Result<usize, TransportError>,
     ) -> Result<(), TransportError> {
         let mut sample = self
             .publisher
             .loan_slice_uninit(len)
             .map_err(|e| err(format!("cannot loan {len} bytes on {}: {e:?}", self.topic)))?;
-        let payload: &mut [MaybeUninit<u8>] = sample.payload_mut();
-        // SAFETY: the bytes are zero-initialised before the `&mut [u8]` view is formed, so the
-        // view never covers uninitialised memory; u8 has no invalid bit patterns.
-        let buf: &mut [u8] = unsafe {
-            std::ptr::write_bytes(payload.as_mut_ptr(), 0, payload.len());
-            &mut *(std::ptr::from_mut::<[MaybeUninit<u8>]>(payload) as *mut [u8])
-        };
-        let written = write(buf)?;
+        let written = write(sample.payload_mut())?;
         if written != len {
             return Err(err(format!(
                 "encoder wrote {written} bytes into a {len}-byte sample"
             )));
         }
-        // SAFETY: every byte was initialised above.
+        // SAFETY: `write` initialised all `len` bytes (checked just above).
         let sample = unsafe { sample.assume_init() };
         sample.send().map_err(|e| match e {
             iceoryx2::port::SendError::UnableToDeliver => TransportError::SendTimeout {
@@ -306,7 +300,9 @@ impl Publisher for IoxPublisher {
     fn publish(&mut self, msg: &Message) -> Result<(), TransportError> {
         check_topic(&self.topic, msg)?;
         let len = codec::checked_len(msg)?;
-        self.send_with(len, |buf| Ok(codec::encode_validated_into(msg, buf)?))
+        self.send_with(len, |buf| {
+            Ok(codec::encode_validated_into_uninit(msg, buf)?)
+        })
     }
     fn publish_encoded(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
         codec::decode_for(bytes, &self.topic).map_err(|source| TransportError::Decode {
@@ -314,8 +310,10 @@ impl Publisher for IoxPublisher {
             source,
         })?;
         self.send_with(bytes.len(), |buf| {
-            buf.copy_from_slice(bytes);
-            Ok(bytes.len())
+            for (d, s) in buf.iter_mut().zip(bytes) {
+                d.write(*s);
+            }
+            Ok(bytes.len().min(buf.len()))
         })
     }
     fn subscriber_count(&mut self) -> Result<usize, TransportError> {
@@ -356,6 +354,7 @@ struct IoxSubscriber {
     listener: Listener<ipc_threadsafe::Service>,
     stop: Arc<AtomicBool>,
     connector: Option<std::thread::JoinHandle<()>>,
+    spin: Duration,
 }
 
 impl IoxSubscriber {
@@ -363,7 +362,12 @@ impl IoxSubscriber {
     /// `update_connections` (or `receive`); until then a publisher that fills the buffer would
     /// have its messages dropped. A small thread keeps the connections current, so a subscriber
     /// that is busy elsewhere is connected within [`CONNECT_PERIOD`].
-    fn new(topic: Topic, subscriber: IoxSub, listener: Listener<ipc_threadsafe::Service>) -> Self {
+    fn new(
+        topic: Topic,
+        subscriber: IoxSub,
+        listener: Listener<ipc_threadsafe::Service>,
+        spin: Duration,
+    ) -> Self {
         let subscriber = Arc::new(subscriber);
         let stop = Arc::new(AtomicBool::new(false));
         let (s, st) = (subscriber.clone(), stop.clone());
@@ -384,6 +388,7 @@ impl IoxSubscriber {
             listener,
             stop,
             connector,
+            spin,
         }
     }
 }
@@ -406,32 +411,23 @@ impl Subscriber for IoxSubscriber {
         timeout: Duration,
         f: &mut dyn FnMut(&[u8]),
     ) -> Result<(), TransportError> {
-        let deadline = Instant::now() + timeout;
-        loop {
-            check_termination()?;
-            if let Some(sample) = self
-                .subscriber
-                .receive()
-                .map_err(|e| err(format!("receive on {}: {e:?}", self.topic)))?
-            {
-                f(sample.payload());
-                return Ok(());
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                return Err(TransportError::Timeout {
-                    topic: self.topic.to_string(),
-                    timeout,
-                });
-            }
-            let wait = (deadline - now).min(WAIT_SLICE);
-            match self.listener.timed_wait(|_| {}, wait) {
-                Ok(_) => {}
-                Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
-                    check_termination()?;
+        let (sub, listener, topic) = (&self.subscriber, &self.listener, &self.topic);
+        wait_for_message(
+            topic,
+            timeout,
+            self.spin,
+            &mut || match sub.receive() {
+                Ok(Some(sample)) => {
+                    f(sample.payload());
+                    Ok(true)
                 }
-                Err(e) => return Err(err(format!("wait on {}: {e:?}", self.topic))),
-            }
-        }
+                Ok(None) => Ok(false),
+                Err(e) => Err(err(format!("receive on {topic}: {e:?}"))),
+            },
+            &mut |wait| match listener.timed_wait(|_| {}, wait) {
+                Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
+                Err(e) => Err(err(format!("wait on {topic}: {e:?}"))),
+            },
+        )
     }
 }

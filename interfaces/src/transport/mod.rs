@@ -10,9 +10,12 @@
 //!   subscribers before sending ([`Publisher::wait_for_subscribers`]);
 //! - every receive has a timeout;
 //! - a peer that dies (even by SIGKILL) is reported as [`PeerState::Gone`] within a bounded time;
-//! - runs with different run ids never see each other's messages.
+//! - runs with different run ids never see each other's messages;
+//! - a message is delivered only while its publisher exists: a component keeps its transport
+//!   until its last message was taken (the coupling protocol ends with an acknowledged
+//!   `Finish`, and the last to speak waits for its peer to leave).
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use thiserror::Error;
 
@@ -250,6 +253,75 @@ pub(crate) fn check_topic(topic: &Topic, msg: &Message) -> Result<(), TransportE
     codec::check_belongs(msg, topic).map_err(TransportError::WrongTopic)
 }
 
+/// Longest single sleep inside a wait, so termination requests are seen promptly.
+pub const WAIT_SLICE: Duration = Duration::from_millis(100);
+
+/// The receive loop every backend shares: poll `try_once` (which returns true once it handed a
+/// message over) busily for up to `spin`, then sleep in `block` (the backend's event wait) in
+/// slices of at most [`WAIT_SLICE`], checking for SIGINT/SIGTERM in between, until `timeout`.
+pub(crate) fn wait_for_message(
+    topic: &Topic,
+    timeout: Duration,
+    spin: Duration,
+    try_once: &mut dyn FnMut() -> Result<bool, TransportError>,
+    block: &mut dyn FnMut(Duration) -> Result<(), TransportError>,
+) -> Result<(), TransportError> {
+    let start = Instant::now();
+    let deadline = start + timeout;
+    let spin_until = start + spin.min(timeout);
+    loop {
+        if try_once()? {
+            return Ok(());
+        }
+        let now = Instant::now();
+        if now < spin_until {
+            std::hint::spin_loop();
+            continue;
+        }
+        if crate::signals::termination_requested() {
+            return Err(TransportError::Interrupted);
+        }
+        if now >= deadline {
+            return Err(TransportError::Timeout {
+                topic: topic.to_string(),
+                timeout,
+            });
+        }
+        block((deadline - now).min(WAIT_SLICE))?;
+    }
+}
+
+/// Waits for the first message on any of `subs`, up to `timeout`; returns its index in `subs`
+/// and the message. Polls the subscribers in turn (the first with short sleeps, the others
+/// without waiting), so a data stream and a control stream can be watched together.
+pub fn receive_first(
+    subs: &mut [&mut dyn Subscriber],
+    timeout: Duration,
+) -> Result<(usize, Message), TransportError> {
+    const POLL: Duration = Duration::from_millis(5);
+    let deadline = Instant::now() + timeout;
+    loop {
+        for (k, s) in subs.iter_mut().enumerate() {
+            let wait = if k == 0 { POLL } else { Duration::ZERO };
+            match s.receive(wait) {
+                Ok(m) => return Ok((k, m)),
+                Err(TransportError::Timeout { .. }) => {}
+                Err(e) => return Err(e),
+            }
+        }
+        if Instant::now() >= deadline {
+            let topics: Vec<String> = subs.iter().map(|s| s.topic().to_string()).collect();
+            return Err(TransportError::Timeout {
+                topic: topics.join(" | "),
+                timeout,
+            });
+        }
+    }
+}
+
+/// Default busy-poll time of a receive before it sleeps.
+pub const DEFAULT_RECEIVE_SPIN: Duration = Duration::from_micros(100);
+
 /// Settings to open a transport of any backend.
 #[derive(Clone, Debug)]
 pub struct TransportConfig {
@@ -262,18 +334,23 @@ pub struct TransportConfig {
     /// How long a publisher keeps trying to hand a message to a full subscriber before it reports
     /// [`TransportError::SendTimeout`].
     pub send_timeout: Duration,
+    /// How long a receive polls busily before it sleeps on the backend's wake-up event. A short
+    /// spin hides the scheduler's wake-up latency (tens of µs on a virtual machine) for messages
+    /// that arrive quickly; `Duration::ZERO` gives pure event wake-up.
+    pub receive_spin: Duration,
     /// zenoh settings (ignored by the other backends).
     pub zenoh: zenoh::ZenohConfig,
 }
 
 impl TransportConfig {
-    /// Defaults: 60 s send timeout, zenoh on loopback.
+    /// Defaults: 60 s send timeout, [`DEFAULT_RECEIVE_SPIN`], zenoh on loopback.
     pub fn new(backend: Backend, run: RunId, component: ComponentName) -> Self {
         Self {
             backend,
             run,
             component,
             send_timeout: Duration::from_secs(60),
+            receive_spin: DEFAULT_RECEIVE_SPIN,
             zenoh: zenoh::ZenohConfig::default(),
         }
     }

@@ -24,7 +24,7 @@ use zenoh::sample::Sample;
 
 use super::{
     Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
-    check_topic,
+    check_topic, wait_for_message,
 };
 use crate::codec;
 use crate::message::Message;
@@ -32,7 +32,6 @@ use crate::names::{ComponentName, RunId};
 use crate::topic::Topic;
 
 const NAME: &str = "zenoh";
-const WAIT_SLICE: Duration = Duration::from_millis(100);
 const QUERY_TIMEOUT: Duration = Duration::from_millis(500);
 
 fn err(what: impl std::fmt::Display) -> TransportError {
@@ -116,6 +115,7 @@ pub struct ZenohTransport {
     _alive: LivelinessToken,
     seen: HashSet<ComponentName>,
     send_timeout: Duration,
+    spin: Duration,
 }
 
 impl std::fmt::Debug for ZenohTransport {
@@ -149,6 +149,7 @@ impl ZenohTransport {
             _alive: alive,
             seen: HashSet::new(),
             send_timeout: cfg.send_timeout,
+            spin: cfg.receive_spin,
         })
     }
 
@@ -214,6 +215,7 @@ impl Transport for ZenohTransport {
             .map_err(|e| err(format!("subscriber token {key}: {e}")))?;
         Ok(Box::new(ZenohSubscriber {
             topic: topic.clone(),
+            spin: self.spin,
             subscriber,
             _token: token,
         }))
@@ -320,6 +322,7 @@ impl Publisher for ZenohPublisher {
 
 struct ZenohSubscriber {
     topic: Topic,
+    spin: Duration,
     subscriber: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
     _token: LivelinessToken,
 }
@@ -333,29 +336,37 @@ impl Subscriber for ZenohSubscriber {
         timeout: Duration,
         f: &mut dyn FnMut(&[u8]),
     ) -> Result<(), TransportError> {
-        let deadline = Instant::now() + timeout;
-        loop {
-            check_termination()?;
-            let now = Instant::now();
-            if now >= deadline {
-                return Err(TransportError::Timeout {
-                    topic: self.topic.to_string(),
-                    timeout,
-                });
-            }
-            let wait = (deadline - now).min(WAIT_SLICE);
-            match self
-                .subscriber
-                .recv_timeout(wait)
-                .map_err(|e| err(format!("receive on {}: {e}", self.topic)))?
-            {
-                Some(sample) => {
-                    let bytes = sample.payload().to_bytes();
-                    f(&bytes);
-                    return Ok(());
+        let (sub, topic) = (&self.subscriber, &self.topic);
+        let mut deliver = |sample: Sample| {
+            let bytes = sample.payload().to_bytes();
+            f(&bytes);
+        };
+        let pending: std::cell::RefCell<Option<Sample>> = std::cell::RefCell::new(None);
+        let result = wait_for_message(
+            topic,
+            timeout,
+            self.spin,
+            &mut || {
+                if let Some(s) = pending.borrow_mut().take() {
+                    deliver(s);
+                    return Ok(true);
                 }
-                None => continue,
-            }
-        }
+                match sub.try_recv() {
+                    Ok(Some(s)) => {
+                        deliver(s);
+                        Ok(true)
+                    }
+                    Ok(None) => Ok(false),
+                    Err(e) => Err(err(format!("receive on {topic}: {e}"))),
+                }
+            },
+            &mut |wait| {
+                *pending.borrow_mut() = sub
+                    .recv_timeout(wait)
+                    .map_err(|e| err(format!("receive on {topic}: {e}")))?;
+                Ok(())
+            },
+        );
+        result
     }
 }
