@@ -50,7 +50,7 @@ pub enum DriverError {
         /// Step.
         step: u64,
         /// The timeout.
-        source: TransportError,
+        source: Box<TransportError>,
     },
     /// The ice aborted the run.
     #[error("the ice aborted the run: {0}")]
@@ -187,7 +187,10 @@ pub fn run_forcing(
                 Err(e @ TransportError::Timeout { .. })
                     if t.peer_state(&ice)? != PeerState::Alive =>
                 {
-                    return Err(DriverError::IceGone { step, source: e });
+                    return Err(DriverError::IceGone {
+                        step,
+                        source: Box::new(e),
+                    });
                 }
                 Err(e) => return Err(e.into()),
             };

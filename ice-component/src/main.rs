@@ -190,14 +190,12 @@ fn supervise(bus: &Bus, plan: &Plan) -> Result<()> {
         ]
     };
     let (mut ice_args, mut ocean_args) = (common("ice"), common("ocean"));
-    for a in [&mut ocean_args] {
-        a.extend([
-            "--steps".into(),
-            plan.steps.to_string(),
-            "--interval".into(),
-            plan.interval.to_string(),
-        ]);
-    }
+    ocean_args.extend([
+        "--steps".into(),
+        plan.steps.to_string(),
+        "--interval".into(),
+        plan.interval.to_string(),
+    ]);
     if bus.transport == Backend::Zenoh {
         // The ice listens (on --listen if given, else a free loopback port); the ocean connects.
         let hub = match bus.listen.first() {
@@ -221,7 +219,7 @@ fn supervise(bus: &Bus, plan: &Plan) -> Result<()> {
             .with_context(|| format!("starting the {name} process"))?;
         Ok(Supervised { name, child })
     };
-    let mut procs = vec![spawn("ice", &ice_args)?, spawn("ocean", &ocean_args)?];
+    let mut procs = [spawn("ice", &ice_args)?, spawn("ocean", &ocean_args)?];
     let limit = bus.timeout() * 2 + Duration::from_secs_f64(plan.steps as f64 * 10.0);
     let mut done: Vec<Option<ExitStatus>> = vec![None; procs.len()];
     while done.iter().any(Option::is_none) {

@@ -28,6 +28,7 @@ pub struct Quantity {
     pub description: &'static str,
 }
 
+#[allow(clippy::too_many_arguments)] // a table row: every column is a field
 const fn q(
     name: &'static str,
     unit: &'static str,

@@ -107,7 +107,7 @@ pub mod f64_le {
             f.write_str("a byte string of little-endian f64 values")
         }
         fn visit_bytes<E: de::Error>(self, b: &[u8]) -> Result<Vec<f64>, E> {
-            if b.len() % 8 != 0 {
+            if !b.len().is_multiple_of(8) {
                 return Err(E::custom(format_args!(
                     "field data of {} bytes is not a whole number of f64 values",
                     b.len()

@@ -1,1 +1,60 @@
+//! # recorder — records every coupling exchange and replays it
+//!
+//! The recorder is a passive subscriber of every stream of a run. This crate so far holds what
+//! it subscribes to ([`recorded_topics`]); writing MCAP files and replaying them as the forcing
+//! of a new run are the subject of a later issue.
 
+use interfaces::{ComponentName, RunId, Stream, Topic};
+
+/// Every topic of a run that a recorder subscribes to: each stream of the ocean, atmosphere and
+/// ice, in a fixed order (so channel ids in a recording are stable).
+pub fn recorded_topics(run: &RunId) -> Vec<Topic> {
+    let producers = [
+        ComponentName::ocean(),
+        ComponentName::atmosphere(),
+        ComponentName::ice(),
+    ];
+    let mut out = Vec::new();
+    for p in &producers {
+        for s in Stream::ALL {
+            let produced = match s {
+                Stream::Handshake | Stream::Control => true,
+                Stream::ToIce => *p != ComponentName::ice(),
+                Stream::ToOcean | Stream::ToAtmosphere => *p == ComponentName::ice(),
+            };
+            if produced {
+                out.push(Topic::new(run, p, s));
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_stream_of_a_run_is_recorded_once() {
+        let run = RunId::new("r").unwrap();
+        let t: Vec<String> = recorded_topics(&run)
+            .iter()
+            .map(ToString::to_string)
+            .collect();
+        assert_eq!(
+            t,
+            [
+                "seaice/r/ocean/handshake",
+                "seaice/r/ocean/to-ice",
+                "seaice/r/ocean/control",
+                "seaice/r/atmosphere/handshake",
+                "seaice/r/atmosphere/to-ice",
+                "seaice/r/atmosphere/control",
+                "seaice/r/ice/handshake",
+                "seaice/r/ice/to-ocean",
+                "seaice/r/ice/to-atmosphere",
+                "seaice/r/ice/control",
+            ]
+        );
+    }
+}

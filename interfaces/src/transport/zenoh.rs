@@ -342,7 +342,7 @@ impl Subscriber for ZenohSubscriber {
             f(&bytes);
         };
         let pending: std::cell::RefCell<Option<Sample>> = std::cell::RefCell::new(None);
-        let result = wait_for_message(
+        wait_for_message(
             topic,
             timeout,
             self.spin,
@@ -366,7 +366,6 @@ impl Subscriber for ZenohSubscriber {
                     .map_err(|e| err(format!("receive on {topic}: {e}")))?;
                 Ok(())
             },
-        );
-        result
+        )
     }
 }
