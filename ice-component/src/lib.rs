@@ -5,3 +5,4 @@
 //! `interfaces` contract; the `seaice` binary decides what to do with errors.
 
 pub mod coupling;
+pub mod thermo;

@@ -1,0 +1,214 @@
+//! Implicit heat conduction through the layered column (eq. 13) with brine heat capacity and
+//! conductivity, penetrating shortwave as a source, the surface temperature as an extra unknown
+//! (linearised surface balance, capped at the melting point) and the base held at the freezing
+//! point. Picard iteration on the temperature-dependent coefficients; the heat capacity is the
+//! enthalpy difference quotient, so at convergence the scheme conserves energy exactly
+//! (Bitz & Lipscomb 1999, as in Icepack).
+//!
+//! Geometry: z downward from the surface, N equal layers of thickness Δz = h/N, temperatures at
+//! layer centres; the surface and base sit Δz/2 from the outer centres.
+
+use super::enthalpy::{conductivity, enthalpy, heat_capacity, warmest};
+use super::params::ThermoParams;
+
+/// The upper boundary.
+#[derive(Clone, Copy)]
+pub enum Top<'a> {
+    /// Surface temperature solved from the energy balance: `flux(T)` returns the net flux into
+    /// the surface from the atmosphere (W/m², positive down) and its derivative; T is capped at
+    /// `t_melt`.
+    Free {
+        /// Net atmospheric flux and derivative at surface temperature T.
+        flux: &'a dyn Fn(f64) -> (f64, f64),
+        /// Melting temperature of the surface, °C.
+        t_melt: f64,
+    },
+    /// Prescribed surface temperature, °C.
+    Fixed(f64),
+}
+
+impl std::fmt::Debug for Top<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Top::Free { t_melt, .. } => write!(f, "Top::Free {{ t_melt: {t_melt} }}"),
+            Top::Fixed(t) => write!(f, "Top::Fixed({t})"),
+        }
+    }
+}
+
+/// What the solve produced (fluxes W/m², positive in the direction named).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Conduction {
+    /// Surface temperature, °C.
+    pub t_surface: f64,
+    /// True if the surface reached its melting point.
+    pub capped: bool,
+    /// Atmospheric flux left over for surface melt (≥ 0).
+    pub surface_melt_flux: f64,
+    /// Energy of layers pushed above their melting point, moved to melting, W/m².
+    pub internal_melt_flux: f64,
+    /// Conductive flux from the surface into the ice (downward).
+    pub cond_top_down: f64,
+    /// Conductive flux from the base into the ice (upward).
+    pub cond_base_up: f64,
+    /// Picard iterations used.
+    pub iterations: usize,
+}
+
+/// The conduction solve did not converge.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "column conduction did not converge in {iterations} iterations (last change {change:e} °C)"
+)]
+pub struct NoConvergence {
+    /// Iterations.
+    pub iterations: usize,
+    /// Last temperature change.
+    pub change: f64,
+}
+
+/// Solves a tridiagonal system in place (Thomas algorithm); `x` receives the solution.
+fn thomas(lower: &[f64], diag: &mut [f64], upper: &[f64], rhs: &mut [f64], x: &mut [f64]) {
+    let n = diag.len();
+    for i in 1..n {
+        let w = lower[i] / diag[i - 1];
+        diag[i] -= w * upper[i - 1];
+        rhs[i] -= w * rhs[i - 1];
+    }
+    x[n - 1] = rhs[n - 1] / diag[n - 1];
+    for i in (0..n - 1).rev() {
+        x[i] = (rhs[i] - upper[i] * x[i + 1]) / diag[i];
+    }
+}
+
+/// Advances the layer temperatures `t` (°C, top to bottom) by `dt` seconds.
+#[allow(clippy::too_many_arguments)] // the column's state and forcing, each a distinct quantity
+pub fn conduct(
+    p: &ThermoParams,
+    h: f64,
+    t: &mut [f64],
+    s: &[f64],
+    t_base: f64,
+    source: &[f64],
+    top: Top<'_>,
+    dt: f64,
+) -> Result<Conduction, NoConvergence> {
+    let n = t.len();
+    let dz = h / n as f64;
+    let t_old: Vec<f64> = t.to_vec();
+    let (mut ts, mut fixed_top) = match top {
+        Top::Fixed(v) => (v, true),
+        Top::Free { t_melt, .. } => (t_old[0].min(t_melt), false),
+    };
+    let mut capped = false;
+    let mut iter_t: Vec<f64> = t_old.clone();
+    let m = n + 1;
+    let (mut lower, mut diag, mut upper, mut rhs, mut x) = (
+        vec![0.0; m],
+        vec![0.0; m],
+        vec![0.0; m],
+        vec![0.0; m],
+        vec![0.0; m],
+    );
+    let mut k_int = vec![0.0; n];
+    let mut cap = vec![0.0; n];
+    let mut change = f64::INFINITY;
+    let mut iterations = 0;
+    while iterations < p.max_iterations {
+        iterations += 1;
+        for k in 0..n {
+            let tk = iter_t[k].min(warmest(p, s[k]));
+            k_int[k] = conductivity(p, tk, s[k]);
+            cap[k] = heat_capacity(p, t_old[k].min(warmest(p, s[k])), tk, s[k]) * dz / dt;
+        }
+        let g_top = 2.0 * k_int[0] / dz;
+        let g_bot = 2.0 * k_int[n - 1] / dz;
+        let g = |k: usize| 2.0 * k_int[k] * k_int[k + 1] / (dz * (k_int[k] + k_int[k + 1]));
+        // Unknown 0 is T_s (a trivial row when the top is fixed), 1..=n the layers.
+        if fixed_top {
+            lower[0] = 0.0;
+            diag[0] = 1.0;
+            upper[0] = 0.0;
+            rhs[0] = ts;
+        } else if let Top::Free { flux, .. } = top {
+            let (f, df) = flux(ts);
+            lower[0] = 0.0;
+            diag[0] = df - g_top;
+            upper[0] = g_top;
+            rhs[0] = df * ts - f;
+        }
+        for k in 0..n {
+            let r = k + 1;
+            let g_up = if k == 0 { g_top } else { g(k - 1) };
+            let g_dn = if k == n - 1 { g_bot } else { g(k) };
+            lower[r] = -g_up;
+            diag[r] = cap[k] + g_up + g_dn;
+            upper[r] = if k == n - 1 { 0.0 } else { -g_dn };
+            rhs[r] = cap[k] * t_old[k].min(warmest(p, s[k])) + source[k];
+            if k == n - 1 {
+                rhs[r] += g_bot * t_base;
+            }
+        }
+        if fixed_top {
+            // Move the known T_s to the right-hand side of the first layer row.
+            rhs[1] += g_top * ts;
+            lower[1] = 0.0;
+        }
+        thomas(&lower, &mut diag, &upper, &mut rhs, &mut x);
+        change = (0..n)
+            .map(|k| (x[k + 1] - iter_t[k]).abs())
+            .fold(if fixed_top { 0.0 } else { (x[0] - ts).abs() }, f64::max);
+        if !fixed_top {
+            ts = x[0];
+        }
+        iter_t.copy_from_slice(&x[1..]);
+        if change < 1e-9 {
+            // Converged without the cap. If the surface came out above its melting point, hold
+            // it there and solve again: the balance is monotonic in T_s, so the surplus at the
+            // melting point is then positive and goes to surface melt.
+            if let Top::Free { t_melt, .. } = top
+                && !fixed_top
+                && ts > t_melt
+            {
+                ts = t_melt;
+                fixed_top = true;
+                capped = true;
+                change = f64::INFINITY;
+                continue;
+            }
+            break;
+        }
+    }
+    if change >= 1e-9 {
+        return Err(NoConvergence { iterations, change });
+    }
+    // Energy the linear system delivered to each layer; layers pushed past their melting point
+    // are held there and the excess goes to melting.
+    let mut internal = 0.0;
+    for k in 0..n {
+        let w = warmest(p, s[k]);
+        let delivered = cap[k] * dt * (iter_t[k] - t_old[k].min(w)) / dz; // J/m³
+        if iter_t[k] > w {
+            let e_target = enthalpy(p, t_old[k].min(w), s[k]) + delivered;
+            internal += (e_target - enthalpy(p, w, s[k])).max(0.0) * dz / dt;
+            iter_t[k] = w;
+        }
+    }
+    t.copy_from_slice(&iter_t);
+    let g_top = 2.0 * k_int[0] / dz;
+    let g_bot = 2.0 * k_int[n - 1] / dz;
+    let cond_top_down = g_top * (ts - t[0]);
+    let surface_melt_flux = match top {
+        Top::Free { flux, .. } if capped => (flux(ts).0 - cond_top_down).max(0.0),
+        _ => 0.0,
+    };
+    Ok(Conduction {
+        t_surface: ts,
+        capped,
+        surface_melt_flux,
+        internal_melt_flux: internal,
+        cond_top_down,
+        cond_base_up: g_bot * (t_base - t[n - 1]),
+        iterations,
+    })
+}
