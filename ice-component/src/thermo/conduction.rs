@@ -114,6 +114,7 @@ pub fn conduct(
     let mut cap = vec![0.0; n];
     let mut change = f64::INFINITY;
     let mut iterations = 0;
+    let mut converged = false;
     while iterations < p.max_iterations {
         iterations += 1;
         for k in 0..n {
@@ -155,14 +156,44 @@ pub fn conduct(
             lower[1] = 0.0;
         }
         thomas(&lower, &mut diag, &upper, &mut rhs, &mut x);
+        // Near the melting point the brine capacity changes by orders of magnitude between
+        // iterates; if plain Picard has not settled, under-relax it.
+        if iterations > 10 {
+            let w = if iterations > 40 { 0.25 } else { 0.5 };
+            if !fixed_top {
+                x[0] = ts + w * (x[0] - ts);
+            }
+            for k in 0..n {
+                x[k + 1] = iter_t[k] + w * (x[k + 1] - iter_t[k]);
+            }
+        }
         change = (0..n)
             .map(|k| (x[k + 1] - iter_t[k]).abs())
             .fold(if fixed_top { 0.0 } else { (x[0] - ts).abs() }, f64::max);
         if !fixed_top {
             ts = x[0];
         }
+        // Energy the coefficients of this iteration miss: the capacity evaluated at the previous
+        // iterate versus the enthalpy change to the new one, and the linearised surface balance.
+        let mismatch: f64 = (0..n)
+            .map(|k| {
+                let w = warmest(p, s[k]);
+                let (t0, t1) = (t_old[k].min(w), x[k + 1].min(w));
+                (cap[k] * dt * (t1 - t0) / dz - (enthalpy(p, t1, s[k]) - enthalpy(p, t0, s[k])))
+                    .abs()
+                    * dz
+                    / dt
+            })
+            .sum::<f64>()
+            + match top {
+                Top::Free { flux, .. } if !fixed_top => {
+                    (flux(x[0]).0 + g_top * (x[1] - x[0])).abs()
+                }
+                _ => 0.0,
+            };
         iter_t.copy_from_slice(&x[1..]);
-        if change < 1e-9 {
+        converged = change < 1e-9 || (change < 1e-7 && mismatch < 0.01 * p.flux_tolerance);
+        if converged {
             // Converged without the cap. If the surface came out above its melting point, hold
             // it there and solve again: the balance is monotonic in T_s, so the surplus at the
             // melting point is then positive and goes to surface melt.
@@ -174,12 +205,13 @@ pub fn conduct(
                 fixed_top = true;
                 capped = true;
                 change = f64::INFINITY;
+                converged = false;
                 continue;
             }
             break;
         }
     }
-    if change >= 1e-9 {
+    if !converged {
         return Err(NoConvergence { iterations, change });
     }
     // Energy the linear system delivered to each layer; layers pushed past their melting point

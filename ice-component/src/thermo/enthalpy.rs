@@ -73,7 +73,7 @@ mod tests {
     fn enthalpy_inverts_and_capacity_is_its_difference_quotient() {
         let p = ThermoParams::default();
         for s in [0.0, 0.1, 3.2, 5.0, 10.0] {
-            for t in [-40.0, -10.0, -2.0, -0.6] {
+            for t in [-40.0f64, -10.0, -2.0, -0.6] {
                 let t = t.min(warmest(&p, s));
                 let e = enthalpy(&p, t, s);
                 assert!(e < 0.0);

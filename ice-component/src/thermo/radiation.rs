@@ -153,8 +153,9 @@ mod tests {
         let clear = shortwave_down(&p, LAT, LON, noon, 0.0);
         let overcast = shortwave_down(&p, LAT, LON, noon, 10.0);
         assert!((overcast / clear - 0.35).abs() < 1e-12);
-        // Order of magnitude: winter noon at 40.5°N, a^m with m = 1/cos Z.
-        assert!((250.0..450.0).contains(&clear), "{clear}");
+        // By hand from the case's noon elevation 30.07° (PHYSICS.md): Q_s = 1361 × 1.0301,
+        // cos Z = 0.5011, a^m = 0.83^(1/0.5011) = 0.6893 → 484 W/m².
+        assert!((clear - 484.4).abs() < 0.5, "{clear}");
     }
 
     /// PHYSICS.md §3.2: CICE longwave at −10 °C: 206 W/m² clear, 263 overcast.
