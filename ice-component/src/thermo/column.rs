@@ -42,17 +42,21 @@ impl Column {
 
     /// Enthalpy of the column, J/m² (relative to melted ice at its melting point).
     pub fn enthalpy(&self, p: &ThermoParams) -> f64 {
+        self.enthalpy_with(p, &p.layer_salinity(self.t.len()))
+    }
+
+    /// [`Column::enthalpy`] with the layer salinities already at hand.
+    fn enthalpy_with(&self, p: &ThermoParams, s: &[f64]) -> f64 {
         if self.h <= OPEN_WATER {
             return 0.0;
         }
         if self.t.is_empty() {
             return -new_ice_energy(p) * self.h;
         }
-        let s = p.layer_salinity(self.t.len());
         let dz = self.h / self.t.len() as f64;
         self.t
             .iter()
-            .zip(&s)
+            .zip(s)
             .map(|(&t, &s)| enthalpy(p, t, s) * dz)
             .sum()
     }
@@ -310,7 +314,15 @@ pub fn step(
             ..StepReport::default()
         });
     }
-    let e_before = col.enthalpy(p);
+    let s_layers = p.layer_salinity(p.layers);
+    let s_of = |n: usize| -> std::borrow::Cow<'_, [f64]> {
+        if n == s_layers.len() {
+            std::borrow::Cow::Borrowed(&s_layers[..])
+        } else {
+            std::borrow::Cow::Owned(p.layer_salinity(n))
+        }
+    };
+    let e_before = col.enthalpy_with(p, &s_of(col.t.len()));
     let q_w = f.ocean_heat_flux.unwrap_or(p.ocean_heat_flux);
     let sw = f
         .sw_down
@@ -345,7 +357,7 @@ pub fn step(
     let (melt_top_energy, base_net, net_surface);
     if layered {
         let n = col.t.len();
-        let s = p.layer_salinity(n);
+        let s = s_of(n);
         let dz = col.h / n as f64;
         let pen = i0 * absorbed;
         let source: Vec<f64> = (0..n)
@@ -431,7 +443,7 @@ pub fn step(
     let to_ocean = grow_and_melt(p, col, melt_top_energy, base_net, q_new, &mut rep);
     rep.to_ocean = to_ocean / dt;
     rep.open_water = col.h <= OPEN_WATER;
-    let e_after = col.enthalpy(p);
+    let e_after = col.enthalpy_with(p, &s_of(col.t.len()));
     rep.energy_residual =
         (e_after - e_before) / dt - (net_surface + fl.sw_absorbed_internal + q_w - rep.to_ocean);
     rep.fluxes = fl;

@@ -96,6 +96,9 @@ pub fn conduct(
     let n = t.len();
     let dz = h / n as f64;
     let t_old: Vec<f64> = t.to_vec();
+    // Warmest admissible temperature of each layer and the old temperatures held below it.
+    let warm: Vec<f64> = s.iter().map(|&sk| warmest(p, sk)).collect();
+    let t_prev: Vec<f64> = t_old.iter().zip(&warm).map(|(&a, &w)| a.min(w)).collect();
     let (mut ts, mut fixed_top) = match top {
         Top::Fixed(v) => (v, true),
         Top::Free { t_melt, .. } => (t_old[0].min(t_melt), false),
@@ -118,9 +121,9 @@ pub fn conduct(
     while iterations < p.max_iterations {
         iterations += 1;
         for k in 0..n {
-            let tk = iter_t[k].min(warmest(p, s[k]));
+            let tk = iter_t[k].min(warm[k]);
             k_int[k] = conductivity(p, tk, s[k]);
-            cap[k] = heat_capacity(p, t_old[k].min(warmest(p, s[k])), tk, s[k]) * dz / dt;
+            cap[k] = heat_capacity(p, t_prev[k], tk, s[k]) * dz / dt;
         }
         let g_top = 2.0 * k_int[0] / dz;
         let g_bot = 2.0 * k_int[n - 1] / dz;
@@ -145,7 +148,7 @@ pub fn conduct(
             lower[r] = -g_up;
             diag[r] = cap[k] + g_up + g_dn;
             upper[r] = if k == n - 1 { 0.0 } else { -g_dn };
-            rhs[r] = cap[k] * t_old[k].min(warmest(p, s[k])) + source[k];
+            rhs[r] = cap[k] * t_prev[k] + source[k];
             if k == n - 1 {
                 rhs[r] += g_bot * t_base;
             }
@@ -173,26 +176,37 @@ pub fn conduct(
         if !fixed_top {
             ts = x[0];
         }
-        // Energy the coefficients of this iteration miss: the capacity evaluated at the previous
-        // iterate versus the enthalpy change to the new one, and the linearised surface balance.
-        let mismatch: f64 = (0..n)
-            .map(|k| {
-                let w = warmest(p, s[k]);
-                let (t0, t1) = (t_old[k].min(w), x[k + 1].min(w));
-                (cap[k] * dt * (t1 - t0) / dz - (enthalpy(p, t1, s[k]) - enthalpy(p, t0, s[k])))
-                    .abs()
-                    * dz
-                    / dt
-            })
-            .sum::<f64>()
-            + match top {
-                Top::Free { flux, .. } if !fixed_top => {
-                    (flux(x[0]).0 + g_top * (x[1] - x[0])).abs()
+        // Energy the coefficients of this iteration miss (the capacity at the previous iterate
+        // against the enthalpy change to the new one, and the linearised surface balance);
+        // evaluated only when the change is already small.
+        let mismatch = || -> f64 {
+            (0..n)
+                .map(|k| {
+                    let (t0, t1) = (t_prev[k], x[k + 1].min(warm[k]));
+                    (cap[k] * dt * (t1 - t0) / dz - (enthalpy(p, t1, s[k]) - enthalpy(p, t0, s[k])))
+                        .abs()
+                        * dz
+                        / dt
+                })
+                .sum::<f64>()
+                + match top {
+                    Top::Free { flux, .. } if !fixed_top => {
+                        (flux(x[0]).0 + g_top * (x[1] - x[0])).abs()
+                    }
+                    _ => 0.0,
                 }
-                _ => 0.0,
-            };
+        };
+        // Without under-relaxation x solves the linear system exactly, so the fluxes and layer
+        // energies agree and only the coefficient mismatch matters; relaxed iterates must also
+        // have stopped moving.
+        let relaxed = iterations > 10;
+        converged = change < 1e-9
+            || ((if relaxed {
+                change < 1e-7
+            } else {
+                change < 1e-3
+            }) && mismatch() < 0.01 * p.flux_tolerance);
         iter_t.copy_from_slice(&x[1..]);
-        converged = change < 1e-9 || (change < 1e-7 && mismatch < 0.01 * p.flux_tolerance);
         if converged {
             // Converged without the cap. If the surface came out above its melting point, hold
             // it there and solve again: the balance is monotonic in T_s, so the surplus at the
