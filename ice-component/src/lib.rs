@@ -5,4 +5,7 @@
 //! `interfaces` contract; the `seaice` binary decides what to do with errors.
 
 pub mod coupling;
+pub mod driver;
+pub mod output;
+pub mod scene;
 pub mod thermo;

@@ -5,6 +5,7 @@
 //! that fails or dies stops the run with its reason. Each role can also be started alone, so an
 //! external model can take the place of the mock.
 
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus};
 use std::time::{Duration, Instant};
 
@@ -13,6 +14,10 @@ use clap::{Args, Parser, Subcommand};
 use forcing_mock::driver::{ForcingPlan, run_forcing};
 use forcing_mock::ocean::{OceanParams, ocean_fields};
 use ice_component::coupling::ice_loop::run_ice_loop;
+use ice_component::driver::column::run_column;
+use ice_component::output::csv::write_column_csv;
+use ice_component::scene::column::{ColumnForcingSeries, load_column_scene};
+use ice_component::scene::time::format_utc;
 use interfaces::transport::{self, TransportConfig, zenoh::ZenohConfig};
 use interfaces::{Backend, ComponentName, Direction, RunId, testkit};
 
@@ -78,13 +83,24 @@ struct Plan {
 
 #[derive(Subcommand, Debug)]
 enum Cmd {
-    /// The coupled run: ocean and ice as separate processes, supervised. (For now the ice side
-    /// is the ice-at-rest feedback on the 600×480 Bohai grid; the scene-driven physics follows.)
+    /// Without SCENE: the coupled run, ocean and ice as separate processes, supervised (for now
+    /// the ice side is the ice-at-rest feedback on the 600×480 Bohai grid). With a column scene:
+    /// the column thermodynamics alone (no particles, no transport), outputs in --out.
     Run {
+        /// Scene file (TOML), e.g. scenes/jz20-2-column.toml.
+        scene: Option<PathBuf>,
+        /// Output folder (default: out/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
         #[command(flatten)]
         bus: Bus,
         #[command(flatten)]
         plan: Plan,
+    },
+    /// Validate a scene and print what it models and what forcing it needs.
+    Check {
+        /// Scene file (TOML).
+        scene: PathBuf,
     },
     /// The ice component alone (waits for an ocean on the bus).
     Ice {
@@ -114,7 +130,18 @@ fn main() -> Result<()> {
     init_logging();
     let cli = Cli::parse();
     match cli.command {
-        Cmd::Run { bus, plan } => supervise(&bus, &plan),
+        Cmd::Run {
+            scene: Some(scene),
+            out,
+            ..
+        } => run_column_scene(&scene, out),
+        Cmd::Run {
+            scene: None,
+            bus,
+            plan,
+            ..
+        } => supervise(&bus, &plan),
+        Cmd::Check { scene } => check_scene(&scene),
         Cmd::Ice { bus } => {
             let run = bus.run();
             let mut t = bus.open(&run, ComponentName::ice())?;
@@ -244,6 +271,77 @@ fn supervise(bus: &Bus, plan: &Plan) -> Result<()> {
     eprintln!(
         "seaice run: finished in {:.2} s",
         t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn default_out(scene: &Path) -> PathBuf {
+    let stem = scene
+        .file_stem()
+        .map_or_else(|| "run".to_owned(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from("out").join(stem)
+}
+
+fn run_column_scene(path: &Path, out: Option<PathBuf>) -> Result<()> {
+    let scene = load_column_scene(path)?;
+    let out = out.unwrap_or_else(|| default_out(path));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    eprintln!(
+        "seaice run: {} — one column, {} layers, {} h from {} in steps of {} s",
+        scene.name,
+        scene.params.layers,
+        scene.duration_s / 3600.0,
+        format_utc(scene.start_s),
+        scene.dt_s
+    );
+    let t0 = Instant::now();
+    let records = run_column(&scene)?;
+    let csv = out.join("column.csv");
+    let mut w = std::io::BufWriter::new(
+        std::fs::File::create(&csv).with_context(|| format!("creating {}", csv.display()))?,
+    );
+    write_column_csv(&mut w, &records, scene.params.layers)?;
+    std::io::Write::flush(&mut w)?;
+    let first = &records[0];
+    let last = &records[records.len() - 1];
+    let worst = records.iter().map(|r| r.max_residual).fold(0.0, f64::max);
+    println!(
+        "column: thickness {:.4} m → {:.4} m over {} h; largest energy residual {worst:.1e} W/m²; {:.2} s",
+        first.h,
+        last.h,
+        scene.duration_s / 3600.0,
+        t0.elapsed().as_secs_f64()
+    );
+    println!("wrote {}", csv.display());
+    Ok(())
+}
+
+fn check_scene(path: &Path) -> Result<()> {
+    let scene = load_column_scene(path)?;
+    println!("{}: {} (column scene)", path.display(), scene.name);
+    println!(
+        "  models: column thermodynamics, {} layers{}; no particles, no transport",
+        scene.params.layers,
+        if scene.params.layers == 0 {
+            " (zero-layer model)"
+        } else {
+            ""
+        }
+    );
+    println!(
+        "  time: {} for {} h, dt {} s, output every {} s",
+        format_utc(scene.start_s),
+        scene.duration_s / 3600.0,
+        scene.dt_s,
+        scene.output_interval_s
+    );
+    let forcing = match &scene.forcing {
+        ColumnForcingSeries::Constant(_) => "constant values".to_owned(),
+        ColumnForcingSeries::Series(v) => format!("a series of {} records", v.len()),
+    };
+    println!(
+        "  needs: 10 m wind, air temperature, specific humidity, cloud ({forcing}); shortwave and longwave from the parameterisations unless given; ocean heat flux {} W/m² unless given",
+        scene.params.ocean_heat_flux
     );
     Ok(())
 }

@@ -10,7 +10,7 @@ use super::conduction::{NoConvergence, Top, conduct};
 use super::enthalpy::{conductivity, enthalpy, melting_point, temperature, warmest};
 use super::params::{LatentHeat, SurfaceTemperature, ThermoParams};
 use super::radiation::{KELVIN, albedo, longwave_down, shortwave_down};
-use super::turbulent::{dq_sat_ice, latent, q_sat_ice, sensible};
+use super::turbulent::{dq_sat_ice, latent, sensible};
 
 /// Thickness below which a column is open water, m.
 pub const OPEN_WATER: f64 = 1e-9;
@@ -438,7 +438,6 @@ pub fn step(
     fl.lw_up = p.emissivity_ice * p.stefan_boltzmann * (col.t_surface + KELVIN).powi(4);
     fl.sensible = sensible(p, f.wind, f.t_air, col.t_surface);
     fl.latent = latent(p, f.wind, f.q_air, col.t_surface);
-    let _ = q_sat_ice;
 
     let to_ocean = grow_and_melt(p, col, melt_top_energy, base_net, q_new, &mut rep);
     rep.to_ocean = to_ocean / dt;
@@ -469,7 +468,6 @@ fn grow_and_melt(
     rep: &mut StepReport,
 ) -> f64 {
     let literal = p.latent == LatentHeat::PaperLiteral;
-    let h0 = col.h;
     // Piecewise-constant enthalpy profile: (thickness, enthalpy per volume), top to bottom.
     let mut slabs: Vec<(f64, f64)> = if col.t.is_empty() {
         vec![(col.h, -q_new)]
@@ -493,6 +491,7 @@ fn grow_and_melt(
     let mut leftover = 0.0;
     // Surface melt from the top.
     let mut energy = melt_top;
+    let mut melted_top = 0.0;
     while energy > 0.0 {
         let Some(first) = slabs.first_mut() else {
             leftover += energy;
@@ -501,17 +500,20 @@ fn grow_and_melt(
         let cost = melt_cost(first.1).max(1.0);
         if cost * first.0 <= energy {
             energy -= cost * first.0;
+            melted_top += first.0;
             slabs.remove(0);
         } else {
+            melted_top += energy / cost;
             first.0 -= energy / cost;
             energy = 0.0;
         }
     }
-    let h_after_top: f64 = slabs.iter().map(|s| s.0).sum();
-    rep.dh_top = h_after_top - h0;
+    rep.dh_top = -melted_top;
+    let mut dh_bottom = 0.0;
     if base_net >= 0.0 {
         if !slabs.is_empty() {
-            slabs.push((base_net / q_new, -q_new));
+            dh_bottom = base_net / q_new;
+            slabs.push((dh_bottom, -q_new));
         } else {
             leftover -= base_net;
         }
@@ -525,15 +527,17 @@ fn grow_and_melt(
             let cost = melt_cost(last.1).max(1.0);
             if cost * last.0 <= energy {
                 energy -= cost * last.0;
+                dh_bottom -= last.0;
                 slabs.pop();
             } else {
+                dh_bottom -= energy / cost;
                 last.0 -= energy / cost;
                 energy = 0.0;
             }
         }
     }
     let h: f64 = slabs.iter().map(|s| s.0).sum();
-    rep.dh_bottom = h - h_after_top;
+    rep.dh_bottom = dh_bottom;
     let total_e: f64 = slabs.iter().map(|s| s.0 * s.1).sum();
     if h <= OPEN_WATER {
         col.h = 0.0;

@@ -1,0 +1,652 @@
+//! Column scenes: one ice column at a location, forced by constant values or a CSV time series.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use super::SceneError;
+use super::time::parse_utc;
+use crate::thermo::column::ColumnForcing;
+use crate::thermo::params::{
+    Albedo, LatentHeat, Longwave, Salinity, SurfaceTemperature, ThermoParams,
+};
+use crate::thermo::radiation::KELVIN;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScene {
+    scene: RawHeader,
+    location: RawLocation,
+    initial: RawInitial,
+    #[serde(default)]
+    physics: RawPhysics,
+    forcing: RawForcing,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHeader {
+    name: String,
+    kind: String,
+    start: String,
+    duration_h: f64,
+    dt_s: f64,
+    output_interval_s: Option<f64>,
+    description: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLocation {
+    lon_deg: f64,
+    lat_deg: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawInitial {
+    thickness_m: f64,
+    surface_temperature_k: f64,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPhysics {
+    layers: Option<usize>,
+    rho_ice: Option<f64>,
+    c_ice: Option<f64>,
+    latent_fusion: Option<f64>,
+    latent_sublimation: Option<f64>,
+    k_ice: Option<f64>,
+    beta_brine: Option<f64>,
+    k_min: Option<f64>,
+    mu_liquidus: Option<f64>,
+    emissivity_ice: Option<f64>,
+    c_h: Option<f64>,
+    c_e: Option<f64>,
+    rho_air: Option<f64>,
+    cp_air: Option<f64>,
+    solar_constant: Option<f64>,
+    transparency: Option<f64>,
+    air_mass: Option<f64>,
+    penetrating_fraction: Option<f64>,
+    extinction: Option<f64>,
+    ocean_heat_flux: Option<f64>,
+    base_temperature_k: Option<f64>,
+    min_layered_thickness: Option<f64>,
+    /// "enthalpy" (default) or "paper".
+    latent: Option<String>,
+    /// "energy-balance" (default) or a prescribed surface temperature in K.
+    prescribed_surface_temperature_k: Option<f64>,
+    new_ice_salinity: Option<f64>,
+    salinity: Option<RawSalinity>,
+    albedo: Option<RawAlbedo>,
+    longwave: Option<RawLongwave>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSalinity {
+    /// "uniform", "bl99" or "per-layer".
+    kind: String,
+    value: Option<f64>,
+    s_max: Option<f64>,
+    values: Option<Vec<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAlbedo {
+    /// "constant" or "thin-ice".
+    kind: String,
+    value: Option<f64>,
+    open_water: Option<f64>,
+    thick_ice: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLongwave {
+    /// "cice" or "paper".
+    kind: String,
+    k: Option<f64>,
+    emissivity_air: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawForcing {
+    /// "csv" or "constant".
+    kind: String,
+    file: Option<String>,
+    wind_m_s: Option<f64>,
+    t_air_k: Option<f64>,
+    q_air_kg_kg: Option<f64>,
+    cloud_fraction: Option<f64>,
+    sw_down_w_m2: Option<f64>,
+    lw_down_w_m2: Option<f64>,
+    q_ocean_w_m2: Option<f64>,
+}
+
+/// Weather at one time (SI, air temperature °C for the physics).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Weather {
+    /// 10 m wind speed, m/s.
+    pub wind: f64,
+    /// Air temperature, °C.
+    pub t_air_c: f64,
+    /// Specific humidity, kg/kg.
+    pub q_air: f64,
+    /// Cloud fraction.
+    pub cloud: f64,
+    /// Downward shortwave, W/m², if given.
+    pub sw_down: Option<f64>,
+    /// Downward longwave, W/m², if given.
+    pub lw_down: Option<f64>,
+    /// Ocean heat flux, W/m², if given.
+    pub q_ocean: Option<f64>,
+}
+
+/// Forcing of a column scene.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ColumnForcingSeries {
+    /// The same weather throughout.
+    Constant(Weather),
+    /// A time series (s since 1970-01-01 UTC, strictly increasing), interpolated linearly.
+    Series(Vec<(f64, Weather)>),
+}
+
+impl ColumnForcingSeries {
+    /// Weather at time `t` (linear interpolation; optional fields interpolate when both ends
+    /// have them, else take the earlier value).
+    pub fn at(&self, t: f64) -> Weather {
+        match self {
+            ColumnForcingSeries::Constant(w) => w.clone(),
+            ColumnForcingSeries::Series(v) => {
+                let k = v.partition_point(|(tk, _)| *tk <= t).clamp(1, v.len() - 1);
+                let ((t0, a), (t1, b)) = (&v[k - 1], &v[k]);
+                let f = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+                let lerp = |x: f64, y: f64| x + f * (y - x);
+                let opt = |x: Option<f64>, y: Option<f64>| match (x, y) {
+                    (Some(x), Some(y)) => Some(lerp(x, y)),
+                    (x, _) => x,
+                };
+                Weather {
+                    wind: lerp(a.wind, b.wind),
+                    t_air_c: lerp(a.t_air_c, b.t_air_c),
+                    q_air: lerp(a.q_air, b.q_air),
+                    cloud: lerp(a.cloud, b.cloud),
+                    sw_down: opt(a.sw_down, b.sw_down),
+                    lw_down: opt(a.lw_down, b.lw_down),
+                    q_ocean: opt(a.q_ocean, b.q_ocean),
+                }
+            }
+        }
+    }
+}
+
+/// A validated column scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColumnScene {
+    /// Name.
+    pub name: String,
+    /// Free text.
+    pub description: String,
+    /// Start, s since 1970-01-01 UTC.
+    pub start_s: f64,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Model time step, s.
+    pub dt_s: f64,
+    /// Output interval, s (a multiple of dt).
+    pub output_interval_s: f64,
+    /// Longitude, degrees east.
+    pub lon_deg: f64,
+    /// Latitude, degrees north.
+    pub lat_deg: f64,
+    /// Initial thickness, m.
+    pub h0: f64,
+    /// Initial surface temperature, °C.
+    pub t_surface0_c: f64,
+    /// Physics parameters.
+    pub params: ThermoParams,
+    /// Forcing.
+    pub forcing: ColumnForcingSeries,
+}
+
+impl ColumnScene {
+    /// Column forcing at model time `t`.
+    pub fn forcing_at(&self, t: f64) -> ColumnForcing {
+        let w = self.forcing.at(t);
+        ColumnForcing {
+            time_s: t,
+            lat_deg: self.lat_deg,
+            lon_deg: self.lon_deg,
+            wind: w.wind,
+            t_air: w.t_air_c,
+            q_air: w.q_air,
+            cloud: w.cloud,
+            sw_down: w.sw_down,
+            lw_down: w.lw_down,
+            ocean_heat_flux: w.q_ocean,
+        }
+    }
+}
+
+struct Ctx<'a> {
+    path: &'a Path,
+}
+
+impl Ctx<'_> {
+    fn field(&self, field: &str, value: impl std::fmt::Display, allowed: &str) -> SceneError {
+        SceneError::Field {
+            path: self.path.to_path_buf(),
+            field: field.to_owned(),
+            value: value.to_string(),
+            allowed: allowed.to_owned(),
+        }
+    }
+    fn range(&self, field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, SceneError> {
+        if v.is_finite() && (lo..=hi).contains(&v) {
+            Ok(v)
+        } else {
+            Err(self.field(field, v, &format!("must lie in [{lo}, {hi}] {unit}")))
+        }
+    }
+}
+
+/// Reads and validates a column scene file (the forcing CSV path is relative to the scene).
+pub fn load_column_scene(path: &Path) -> Result<ColumnScene, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_column_scene(&text, path)
+}
+
+/// Parses and validates scene text; `path` names it in errors and anchors relative files.
+pub fn parse_column_scene(text: &str, path: &Path) -> Result<ColumnScene, SceneError> {
+    let raw: RawScene = toml::from_str(text).map_err(|e| SceneError::Toml {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let c = Ctx { path };
+    if raw.scene.kind != "column" {
+        return Err(c.field(
+            "scene.kind",
+            &raw.scene.kind,
+            "this scene type is \"column\" (dynamics scenes come later)",
+        ));
+    }
+    let start_s =
+        parse_utc(&raw.scene.start).map_err(|e| c.field("scene.start", &raw.scene.start, &e))?;
+    let duration_s = c.range(
+        "scene.duration_h",
+        raw.scene.duration_h,
+        1e-6,
+        24.0 * 366.0,
+        "h",
+    )? * 3600.0;
+    let dt_s = c.range("scene.dt_s", raw.scene.dt_s, 1e-3, 86_400.0, "s")?;
+    let output_interval_s = c.range(
+        "scene.output_interval_s",
+        raw.scene.output_interval_s.unwrap_or(3600.0),
+        dt_s,
+        duration_s.max(dt_s),
+        "s",
+    )?;
+    let ratio = output_interval_s / dt_s;
+    if (ratio - ratio.round()).abs() > 1e-9 {
+        return Err(c.field(
+            "scene.output_interval_s",
+            output_interval_s,
+            &format!("must be a whole multiple of dt_s = {dt_s}"),
+        ));
+    }
+    let lon_deg = c.range(
+        "location.lon_deg",
+        raw.location.lon_deg,
+        -180.0,
+        360.0,
+        "degrees east",
+    )?;
+    let lat_deg = c.range(
+        "location.lat_deg",
+        raw.location.lat_deg,
+        -90.0,
+        90.0,
+        "degrees north",
+    )?;
+    let h0 = c.range(
+        "initial.thickness_m",
+        raw.initial.thickness_m,
+        0.0,
+        20.0,
+        "m",
+    )?;
+    let ts0 = c.range(
+        "initial.surface_temperature_k",
+        raw.initial.surface_temperature_k,
+        180.0,
+        KELVIN,
+        "K",
+    )? - KELVIN;
+    let params = physics(&c, raw.physics)?;
+    let forcing = forcing(&c, raw.forcing, start_s, start_s + duration_s)?;
+    Ok(ColumnScene {
+        name: raw.scene.name,
+        description: raw.scene.description.unwrap_or_default(),
+        start_s,
+        duration_s,
+        dt_s,
+        output_interval_s,
+        lon_deg,
+        lat_deg,
+        h0,
+        t_surface0_c: ts0,
+        params,
+        forcing,
+    })
+}
+
+fn physics(c: &Ctx<'_>, r: RawPhysics) -> Result<ThermoParams, SceneError> {
+    let mut p = ThermoParams::default();
+    macro_rules! set {
+        ($($f:ident),*) => { $( if let Some(v) = r.$f { p.$f = v; } )* };
+    }
+    set!(
+        rho_ice,
+        c_ice,
+        latent_fusion,
+        latent_sublimation,
+        k_ice,
+        beta_brine,
+        k_min,
+        mu_liquidus,
+        emissivity_ice,
+        c_h,
+        c_e,
+        rho_air,
+        cp_air,
+        solar_constant,
+        transparency,
+        penetrating_fraction,
+        extinction,
+        ocean_heat_flux,
+        min_layered_thickness
+    );
+    if let Some(n) = r.layers {
+        p.layers = n;
+    }
+    if r.air_mass.is_some() {
+        p.air_mass = r.air_mass;
+    }
+    p.new_ice_salinity = r.new_ice_salinity;
+    if let Some(t) = r.base_temperature_k {
+        p.base_temperature = t - KELVIN;
+    }
+    if let Some(t) = r.prescribed_surface_temperature_k {
+        p.surface = SurfaceTemperature::Prescribed(t - KELVIN);
+    }
+    match r.latent.as_deref() {
+        None | Some("enthalpy") => p.latent = LatentHeat::Enthalpy,
+        Some("paper") => p.latent = LatentHeat::PaperLiteral,
+        Some(other) => return Err(c.field("physics.latent", other, "\"enthalpy\" or \"paper\"")),
+    }
+    if let Some(s) = r.salinity {
+        let need = |v: Option<f64>, name: &str| {
+            v.ok_or_else(|| {
+                c.field(
+                    &format!("physics.salinity.{name}"),
+                    "missing",
+                    "required for this kind",
+                )
+            })
+        };
+        p.salinity = match s.kind.as_str() {
+            "uniform" => Salinity::Uniform(need(s.value, "value")?),
+            "bl99" => Salinity::Bl99 {
+                s_max: need(s.s_max, "s_max")?,
+            },
+            "per-layer" => Salinity::PerLayer(s.values.ok_or_else(|| {
+                c.field(
+                    "physics.salinity.values",
+                    "missing",
+                    "required for kind \"per-layer\"",
+                )
+            })?),
+            other => {
+                return Err(c.field(
+                    "physics.salinity.kind",
+                    other,
+                    "\"uniform\", \"bl99\" or \"per-layer\"",
+                ));
+            }
+        };
+    }
+    if let Some(a) = r.albedo {
+        let d = (0.06, 0.57);
+        p.albedo = match a.kind.as_str() {
+            "constant" => Albedo::Constant(a.value.ok_or_else(|| {
+                c.field(
+                    "physics.albedo.value",
+                    "missing",
+                    "required for kind \"constant\"",
+                )
+            })?),
+            "thin-ice" => Albedo::ThinIce {
+                open_water: a.open_water.unwrap_or(d.0),
+                thick_ice: a.thick_ice.unwrap_or(d.1),
+            },
+            other => {
+                return Err(c.field("physics.albedo.kind", other, "\"constant\" or \"thin-ice\""));
+            }
+        };
+    }
+    if let Some(l) = r.longwave {
+        p.longwave = match l.kind.as_str() {
+            "cice" => Longwave::Cice,
+            "paper" => Longwave::Paper {
+                k: l.k.unwrap_or(0.0017),
+                emissivity_air: l.emissivity_air.unwrap_or(0.765),
+            },
+            other => return Err(c.field("physics.longwave.kind", other, "\"cice\" or \"paper\"")),
+        };
+    }
+    p.validate()
+        .map_err(|e| c.field(&format!("physics.{}", e.name), e.value, e.allowed))?;
+    Ok(p)
+}
+
+#[allow(clippy::too_many_arguments)] // one argument per weather variable
+fn weather_checked(
+    wind: f64,
+    t_air_k: f64,
+    q: f64,
+    cloud: f64,
+    sw: Option<f64>,
+    lw: Option<f64>,
+    qo: Option<f64>,
+) -> Result<Weather, String> {
+    Ok(Weather {
+        wind: check_value("wind_m_s", wind, 0.0, 100.0, "m/s")?,
+        t_air_c: check_value("t_air_k", t_air_k, 180.0, 330.0, "K")? - KELVIN,
+        q_air: check_value("q_air_kg_kg", q, 0.0, 0.05, "kg/kg")?,
+        cloud: check_value("cloud_fraction", cloud, 0.0, 1.0, "")?,
+        sw_down: sw
+            .map(|v| check_value("sw_down_w_m2", v, 0.0, 1500.0, "W/m²"))
+            .transpose()?,
+        lw_down: lw
+            .map(|v| check_value("lw_down_w_m2", v, 0.0, 800.0, "W/m²"))
+            .transpose()?,
+        q_ocean: qo
+            .map(|v| check_value("q_ocean_w_m2", v, -2000.0, 2000.0, "W/m²"))
+            .transpose()?,
+    })
+}
+
+fn check_value(name: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, String> {
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{name} = {v}: must lie in [{lo}, {hi}] {unit}"))
+    }
+}
+
+fn forcing(
+    c: &Ctx<'_>,
+    r: RawForcing,
+    start: f64,
+    end: f64,
+) -> Result<ColumnForcingSeries, SceneError> {
+    match r.kind.as_str() {
+        "constant" => {
+            let need = |v: Option<f64>, name: &str| {
+                v.ok_or_else(|| {
+                    c.field(
+                        &format!("forcing.{name}"),
+                        "missing",
+                        "required for kind \"constant\"",
+                    )
+                })
+            };
+            let w = weather_checked(
+                need(r.wind_m_s, "wind_m_s")?,
+                need(r.t_air_k, "t_air_k")?,
+                need(r.q_air_kg_kg, "q_air_kg_kg")?,
+                need(r.cloud_fraction, "cloud_fraction")?,
+                r.sw_down_w_m2,
+                r.lw_down_w_m2,
+                r.q_ocean_w_m2,
+            )
+            .map_err(|e| c.field("forcing", &e, "see the message"))?;
+            Ok(ColumnForcingSeries::Constant(w))
+        }
+        "csv" => {
+            let file = r
+                .file
+                .ok_or_else(|| c.field("forcing.file", "missing", "required for kind \"csv\""))?;
+            let base = c.path.parent().unwrap_or(Path::new("."));
+            let csv_path: PathBuf = base.join(&file);
+            let text = std::fs::read_to_string(&csv_path).map_err(|source| SceneError::Read {
+                path: csv_path.clone(),
+                source,
+            })?;
+            let series = parse_weather_csv(&text, &csv_path)?;
+            let (first, last) = (series[0].0, series[series.len() - 1].0);
+            if first > start || last < end {
+                return Err(SceneError::Csv {
+                    path: csv_path,
+                    line: 0,
+                    message: format!(
+                        "the series covers {} to {}, but the run needs {} to {}",
+                        super::time::format_utc(first),
+                        super::time::format_utc(last),
+                        super::time::format_utc(start),
+                        super::time::format_utc(end)
+                    ),
+                });
+            }
+            Ok(ColumnForcingSeries::Series(series))
+        }
+        other => Err(c.field("forcing.kind", other, "\"csv\" or \"constant\"")),
+    }
+}
+
+/// Columns of a weather CSV file; the first non-comment line is the header.
+pub const CSV_COLUMNS: [&str; 8] = [
+    "time",
+    "wind_m_s",
+    "t_air_k",
+    "q_air_kg_kg",
+    "cloud_fraction",
+    "sw_down_w_m2",
+    "lw_down_w_m2",
+    "q_ocean_w_m2",
+];
+
+/// Parses a weather series: `#` comment lines, a header naming the columns (the first five of
+/// [`CSV_COLUMNS`] required, the rest optional), one row per time, times in UTC ISO 8601 and
+/// strictly increasing.
+pub fn parse_weather_csv(text: &str, path: &Path) -> Result<Vec<(f64, Weather)>, SceneError> {
+    let err = |line: usize, message: String| SceneError::Csv {
+        path: path.to_path_buf(),
+        line,
+        message,
+    };
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let (hline, header) = lines
+        .next()
+        .ok_or_else(|| err(1, "no header line".into()))?;
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    for name in &cols {
+        if !CSV_COLUMNS.contains(name) {
+            return Err(err(
+                hline + 1,
+                format!(
+                    "unknown column {name:?}; known columns: {}",
+                    CSV_COLUMNS.join(", ")
+                ),
+            ));
+        }
+    }
+    let idx = |name: &str| cols.iter().position(|c| *c == name);
+    let mut req = [0usize; 5];
+    for (k, name) in CSV_COLUMNS[..5].iter().enumerate() {
+        req[k] =
+            idx(name).ok_or_else(|| err(hline + 1, format!("missing required column {name:?}")))?;
+    }
+    let opt: Vec<Option<usize>> = CSV_COLUMNS[5..].iter().map(|n| idx(n)).collect();
+    let mut out: Vec<(f64, Weather)> = Vec::new();
+    for (ln, line) in lines {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        if cells.len() != cols.len() {
+            return Err(err(
+                ln + 1,
+                format!("{} values, the header has {}", cells.len(), cols.len()),
+            ));
+        }
+        let t =
+            parse_utc(cells[req[0]]).map_err(|e| err(ln + 1, format!("column \"time\": {e}")))?;
+        let num = |k: usize| -> Result<f64, SceneError> {
+            cells[k].parse::<f64>().map_err(|_| {
+                err(
+                    ln + 1,
+                    format!("column {:?}: {:?} is not a number", cols[k], cells[k]),
+                )
+            })
+        };
+        let optv = |o: Option<usize>| -> Result<Option<f64>, SceneError> {
+            match o {
+                Some(k) if !cells[k].is_empty() => num(k).map(Some),
+                _ => Ok(None),
+            }
+        };
+        let w = weather_checked(
+            num(req[1])?,
+            num(req[2])?,
+            num(req[3])?,
+            num(req[4])?,
+            optv(opt[0])?,
+            optv(opt[1])?,
+            optv(opt[2])?,
+        )
+        .map_err(|e| err(ln + 1, e))?;
+        if let Some((prev, _)) = out.last()
+            && t <= *prev
+        {
+            return Err(err(
+                ln + 1,
+                format!("time {} is not after the previous row", cells[req[0]]),
+            ));
+        }
+        out.push((t, w));
+    }
+    if out.len() < 2 {
+        return Err(err(hline + 1, "a series needs at least two rows".into()));
+    }
+    Ok(out)
+}

@@ -1,0 +1,72 @@
+//! ISO 8601 UTC timestamps (`YYYY-MM-DDTHH:MM:SSZ`) to and from seconds since 1970-01-01.
+
+/// Days from 1970-01-01 to a civil date (Howard Hinnant's algorithm).
+fn days_from_civil(y: i64, m: u32, d: u32) -> i64 {
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y.rem_euclid(400);
+    let mp = (i64::from(m) + 9) % 12;
+    let doy = (153 * mp + 2) / 5 + i64::from(d) - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    era * 146_097 + doe - 719_468
+}
+
+/// Parses `YYYY-MM-DDTHH:MM:SSZ` (or `+00:00`); returns seconds since 1970-01-01 UTC.
+pub fn parse_utc(s: &str) -> Result<f64, String> {
+    let bad = || format!("{s:?} is not a UTC time like 2000-01-24T00:40:00Z");
+    let s2 = s.trim();
+    let body = s2
+        .strip_suffix('Z')
+        .or_else(|| s2.strip_suffix("+00:00"))
+        .ok_or_else(bad)?;
+    let (date, time) = body.split_once('T').ok_or_else(bad)?;
+    let d: Vec<&str> = date.split('-').collect();
+    let t: Vec<&str> = time.split(':').collect();
+    if d.len() != 3 || t.len() != 3 {
+        return Err(bad());
+    }
+    let y: i64 = d[0].parse().map_err(|_| bad())?;
+    let mo: u32 = d[1].parse().map_err(|_| bad())?;
+    let da: u32 = d[2].parse().map_err(|_| bad())?;
+    let h: u32 = t[0].parse().map_err(|_| bad())?;
+    let mi: u32 = t[1].parse().map_err(|_| bad())?;
+    let se: f64 = t[2].parse().map_err(|_| bad())?;
+    if !(1..=12).contains(&mo)
+        || !(1..=31).contains(&da)
+        || h > 23
+        || mi > 59
+        || !(0.0..60.0).contains(&se)
+    {
+        return Err(bad());
+    }
+    Ok(days_from_civil(y, mo, da) as f64 * 86_400.0
+        + f64::from(h) * 3600.0
+        + f64::from(mi) * 60.0
+        + se)
+}
+
+/// Formats seconds since 1970-01-01 UTC as `YYYY-MM-DDTHH:MM:SSZ` (whole seconds).
+pub fn format_utc(t_s: f64) -> String {
+    let (y, m, d, secs) = crate::thermo::radiation::civil_from_unix(t_s.round());
+    let secs = secs.round() as u32;
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        secs / 3600,
+        (secs / 60) % 60,
+        secs % 60
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn case_start() {
+        assert_eq!(parse_utc("2000-01-24T00:40:00Z").unwrap(), 948_674_400.0);
+        assert_eq!(parse_utc("1970-01-01T00:00:00+00:00").unwrap(), 0.0);
+        assert_eq!(format_utc(948_674_400.0), "2000-01-24T00:40:00Z");
+        assert!(parse_utc("2000-13-01T00:00:00Z").is_err());
+        assert!(parse_utc("2000-01-24 00:40").is_err());
+    }
+}

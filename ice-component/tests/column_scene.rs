@@ -1,0 +1,212 @@
+//! The column scene end to end: `seaice run scenes/jz20-2-column.toml --out DIR` writes the
+//! hourly CSV; bad scenes and forcing files give errors that name the problem.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use ice_component::scene::SceneError;
+use ice_component::scene::column::{parse_column_scene, parse_weather_csv};
+use seaice_tests::{Proc, unique_run_id};
+
+const SEAICE: &str = env!("CARGO_BIN_EXE_seaice");
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+#[test]
+fn jz20_2_column_scene_runs_and_writes_the_hourly_csv() {
+    let out = std::env::temp_dir().join(unique_run_id("jz20-2"));
+    let scene = repo().join("scenes/jz20-2-column.toml");
+    let mut p = Proc::spawn(
+        SEAICE,
+        &[
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    )
+    .unwrap();
+    let (status, lines) = p.wait_exit(Duration::from_secs(120));
+    assert!(status.success(), "{}", lines.join("\n"));
+    let csv = std::fs::read_to_string(out.join("column.csv")).unwrap();
+    let rows: Vec<Vec<String>> = csv
+        .lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    let header = &rows[0];
+    // 48 hourly records plus the initial state.
+    assert_eq!(rows.len(), 1 + 49);
+    for needed in [
+        "time_utc",
+        "thickness_m",
+        "t_surface_k",
+        "t_layer_01_k",
+        "t_layer_10_k",
+        "sw_absorbed_surface_w_m2",
+        "lw_down_w_m2",
+        "lw_up_w_m2",
+        "sensible_w_m2",
+        "latent_w_m2",
+        "conductive_top_w_m2",
+        "conductive_base_w_m2",
+        "ocean_w_m2",
+        "net_surface_w_m2",
+        "dh_top_m",
+        "dh_bottom_m",
+        "energy_residual_w_m2",
+    ] {
+        assert!(
+            header.iter().any(|h| h == needed),
+            "missing column {needed}"
+        );
+    }
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    assert_eq!(rows[1][col("time_utc")], "2000-01-24T00:40:00Z");
+    assert_eq!(rows[49][col("time_utc")], "2000-01-26T00:40:00Z");
+    let num = |r: &Vec<String>, name: &str| r[col(name)].parse::<f64>().unwrap();
+    for r in &rows[2..] {
+        assert!(num(r, "energy_residual_w_m2").abs() <= 1e-3);
+        assert!(num(r, "thickness_m") > 0.0);
+    }
+    // The net surface flux follows the sun: positive around Beijing noon (04:00 UTC), negative
+    // at night (16:00 UTC).
+    let at = |hhmm: &str| {
+        rows.iter()
+            .find(|r| {
+                r[col("time_utc")].ends_with(&format!("{hhmm}:00Z"))
+                    && r[col("time_utc")].starts_with("2000-01-24")
+            })
+            .unwrap()
+    };
+    assert!(num(at("04:40"), "net_surface_w_m2") > 50.0);
+    assert!(num(at("16:40"), "net_surface_w_m2") < -50.0);
+    // Basal growth follows the day with the lag of conduction through the ice (h²/κ ≈ 6 h for
+    // 0.15 m): strongly modulated (fastest ≥ 3 × slowest), fastest in the night and morning of
+    // Beijing time (18:00-10:00, i.e. 10:00-02:00 UTC), and always growth in this cold case.
+    let growth: Vec<(String, f64)> = rows[2..]
+        .iter()
+        .map(|r| (r[col("time_utc")].clone(), num(r, "dh_bottom_m")))
+        .collect();
+    let (t_max, g_max) =
+        growth.iter().cloned().fold(
+            (String::new(), f64::MIN),
+            |a, b| if b.1 > a.1 { b } else { a },
+        );
+    let g_min = growth.iter().map(|g| g.1).fold(f64::MAX, f64::min);
+    assert!(g_min > 0.0 && g_max > 3.0 * g_min, "{g_max} {g_min}");
+    let utc_hour: u32 = t_max[11..13].parse().unwrap();
+    assert!(!(2..10).contains(&utc_hour), "fastest growth at {t_max}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+const GOOD: &str = r#"
+[scene]
+name = "t"
+kind = "column"
+start = "2000-01-24T00:40:00Z"
+duration_h = 1.0
+dt_s = 600.0
+[location]
+lon_deg = 121.35
+lat_deg = 40.5
+[initial]
+thickness_m = 0.2
+surface_temperature_k = 265.0
+[forcing]
+kind = "constant"
+wind_m_s = 5.0
+t_air_k = 263.15
+q_air_kg_kg = 0.001
+cloud_fraction = 0.3
+"#;
+
+fn field_error(text: &str) -> (String, String) {
+    match parse_column_scene(text, Path::new("scene.toml")) {
+        Err(SceneError::Field { field, value, .. }) => (field, value),
+        other => panic!("expected a field error, got {other:?}"),
+    }
+}
+
+#[test]
+fn scene_errors_name_field_value_and_range() {
+    parse_column_scene(GOOD, Path::new("scene.toml")).unwrap();
+    let (f, v) = field_error(&GOOD.replace("lat_deg = 40.5", "lat_deg = 140.5"));
+    assert_eq!((f.as_str(), v.as_str()), ("location.lat_deg", "140.5"));
+    // Celsius where kelvin is required is caught by the range.
+    let (f, _) = field_error(&GOOD.replace("t_air_k = 263.15", "t_air_k = -10.0"));
+    assert_eq!(f, "forcing");
+    let (f, _) =
+        field_error(&GOOD.replace("dt_s = 600.0", "dt_s = 600.0\noutput_interval_s = 700.0"));
+    assert_eq!(f, "scene.output_interval_s");
+    let (f, _) =
+        field_error(&GOOD.replace("[forcing]", "[physics]\nemissivity_ice = 1.5\n[forcing]"));
+    assert_eq!(f, "physics.emissivity_ice");
+    let (f, _) = field_error(&GOOD.replace(
+        "[forcing]",
+        "[physics]\nsalinity = { kind = \"per-layer\", values = [1.0, 2.0] }\n[forcing]",
+    ));
+    assert_eq!(f, "physics.salinity (per layer)");
+    // Unknown keys and bad types are TOML errors with the position.
+    match parse_column_scene(
+        &GOOD.replace("thickness_m", "thicknes_m"),
+        Path::new("scene.toml"),
+    ) {
+        Err(SceneError::Toml { message, .. }) => {
+            assert!(message.contains("thicknes_m"), "{message}")
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn weather_csv_errors_name_line_and_column() {
+    let p = Path::new("w.csv");
+    let head = "time,wind_m_s,t_air_k,q_air_kg_kg,cloud_fraction\n";
+    let ok = format!(
+        "{head}2000-01-24T00:00:00Z,5,263,0.001,0.3\n2000-01-24T01:00:00Z,5,263,0.001,0.3\n"
+    );
+    assert_eq!(parse_weather_csv(&ok, p).unwrap().len(), 2);
+    let cases = [
+        (
+            format!(
+                "{head}2000-01-24T00:00:00Z,5,263,0.001,0.3\n2000-01-24T01:00:00Z,5,NaN,0.001,0.3\n"
+            ),
+            3,
+            "t_air_k",
+        ),
+        (
+            format!("{head}2000-01-24T00:00:00Z,5,263,0.001\n"),
+            2,
+            "4 values",
+        ),
+        (
+            format!(
+                "{head}2000-01-24T01:00:00Z,5,263,0.001,0.3\n2000-01-24T00:00:00Z,5,263,0.001,0.3\n"
+            ),
+            3,
+            "not after",
+        ),
+        (
+            "time,wind_m_s,t_air_c\n".to_owned(),
+            1,
+            "unknown column \"t_air_c\"",
+        ),
+        (format!("{head}yesterday,5,263,0.001,0.3\n"), 2, "time"),
+    ];
+    for (text, line, needle) in cases {
+        match parse_weather_csv(&text, p) {
+            Err(SceneError::Csv {
+                line: l, message, ..
+            }) => {
+                assert_eq!(l, line, "{message}");
+                assert!(message.contains(needle), "{message}");
+            }
+            other => panic!("expected a CSV error, got {other:?}"),
+        }
+    }
+}
