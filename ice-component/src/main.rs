@@ -312,7 +312,9 @@ fn run_column_scene(path: &Path, out: Option<PathBuf>) -> Result<()> {
         scene.duration_s / 3600.0,
         t0.elapsed().as_secs_f64()
     );
-    println!("wrote {}", csv.display());
+    let nc = out.join("column.nc");
+    ice_component::output::netcdf::write_column_netcdf(&nc, &scene, &records)?;
+    println!("wrote {} and {}", csv.display(), nc.display());
     Ok(())
 }
 

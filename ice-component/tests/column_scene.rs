@@ -101,6 +101,31 @@ fn jz20_2_column_scene_runs_and_writes_the_hourly_csv() {
     assert!(g_min > 0.0 && g_max > 3.0 * g_min, "{g_max} {g_min}");
     let utc_hour: u32 = t_max[11..13].parse().unwrap();
     assert!(!(2..10).contains(&utc_hour), "fastest growth at {t_max}");
+    // The NetCDF file holds the same series with CF metadata.
+    let mut reader = netcdf3::FileReader::open(out.join("column.nc")).unwrap();
+    let ds = reader.data_set();
+    assert_eq!(ds.get_dim("time").unwrap().size(), 49);
+    assert_eq!(ds.get_dim("layer").unwrap().size(), 10);
+    assert_eq!(
+        ds.get_global_attr_as_string("Conventions").unwrap(),
+        "CF-1.8"
+    );
+    assert_eq!(
+        ds.get_var_attr_as_string("ice_temperature", "units")
+            .unwrap(),
+        "K"
+    );
+    assert_eq!(
+        ds.get_var_attr_as_string("sea_ice_thickness", "standard_name")
+            .unwrap(),
+        "sea_ice_thickness"
+    );
+    let h = reader.read_var_f64("sea_ice_thickness").unwrap();
+    for (k, r) in rows[1..].iter().enumerate() {
+        assert!((h[k] - num(r, "thickness_m")).abs() < 1e-6);
+    }
+    let tl = reader.read_var_f64("ice_temperature").unwrap();
+    assert!((tl[10 * 48 + 9] - num(&rows[49], "t_layer_10_k")).abs() < 1e-4);
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -1,6 +1,7 @@
 //! The hourly column CSV: time, thickness, surface and layer temperatures (K), every flux term
 //! (W/m², averaged over the preceding interval, positive into the ice unless named `_up`),
 //! growth and melt (m over the interval), and the largest energy residual of the interval.
+//! The first row is the initial state; its interval cells are empty.
 
 use std::io::Write;
 
@@ -49,7 +50,7 @@ pub fn write_column_csv(
 ) -> std::io::Result<()> {
     writeln!(w, "{}", header(layers))?;
     let t0 = records.first().map_or(0.0, |r| r.time_s);
-    for r in records {
+    for (i, r) in records.iter().enumerate() {
         let f = &r.fluxes;
         let mut row = vec![
             format_utc(r.time_s),
@@ -84,6 +85,13 @@ pub fn write_column_csv(
         row.push(format!("{:.6e}", r.dh_top));
         row.push(format!("{:.6e}", r.dh_bottom));
         row.push(format!("{:.3e}", r.max_residual));
+        if i == 0 {
+            // The initial state has no preceding interval: its interval quantities are empty.
+            let state = 4 + layers;
+            for cell in &mut row[state..] {
+                cell.clear();
+            }
+        }
         writeln!(w, "{}", row.join(","))?;
     }
     Ok(())

@@ -1,4 +1,5 @@
-//! Output writers (the only file I/O of the library besides reading scenes): CSV series now;
-//! NetCDF and PNG figures follow.
+//! Output writers (the only file I/O of the library besides reading scenes): CSV and CF NetCDF series;
+//! PNG figures follow.
 
 pub mod csv;
+pub mod netcdf;
