@@ -314,7 +314,18 @@ fn run_column_scene(path: &Path, out: Option<PathBuf>) -> Result<()> {
     );
     let nc = out.join("column.nc");
     ice_component::output::netcdf::write_column_netcdf(&nc, &scene, &records)?;
-    println!("wrote {} and {}", csv.display(), nc.display());
+    let figs = ice_component::output::figures::write_column_figures(
+        &out,
+        &records,
+        scene.params.emissivity_ice,
+    )?;
+    println!(
+        "wrote {}, {} and {} figures in {}",
+        csv.display(),
+        nc.display(),
+        figs.len(),
+        out.display()
+    );
     Ok(())
 }
 

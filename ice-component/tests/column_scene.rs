@@ -126,6 +126,21 @@ fn jz20_2_column_scene_runs_and_writes_the_hourly_csv() {
     }
     let tl = reader.read_var_f64("ice_temperature").unwrap();
     assert!((tl[10 * 48 + 9] - num(&rows[49], "t_layer_10_k")).abs() < 1e-4);
+    // The three figures are PNG files of the expected size.
+    for (name, height) in [
+        ("fig3_heat_fluxes.png", 420u32),
+        ("fig4_net_flux_thickness.png", 840),
+        ("fig5_layer_temperatures.png", 420),
+    ] {
+        let png = std::fs::read(out.join(name)).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}");
+        let (w, h) = (
+            u32::from_be_bytes(png[16..20].try_into().unwrap()),
+            u32::from_be_bytes(png[20..24].try_into().unwrap()),
+        );
+        assert_eq!((w, h), (1000, height), "{name}");
+        assert!(png.len() > 20_000, "{name} looks empty");
+    }
     let _ = std::fs::remove_dir_all(&out);
 }
 

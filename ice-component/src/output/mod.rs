@@ -1,5 +1,5 @@
-//! Output writers (the only file I/O of the library besides reading scenes): CSV and CF NetCDF series;
-//! PNG figures follow.
+//! Output writers (the only file I/O of the library besides reading scenes): CSV and CF NetCDF series, PNG figures.
 
 pub mod csv;
+pub mod figures;
 pub mod netcdf;
