@@ -3,25 +3,11 @@
 //! matrix and its outcomes are recorded in docs/stability.md (run with `--nocapture` to print
 //! the table).
 
+mod common;
+
+use common::{CASE, jz_forcing};
 use ice_component::thermo::column::{Column, ColumnForcing, step};
 use ice_component::thermo::params::{Salinity, ThermoParams};
-
-const CASE: f64 = 948_674_400.0;
-
-fn base_forcing(t: f64) -> ColumnForcing {
-    ColumnForcing {
-        time_s: t,
-        lat_deg: 40.5,
-        lon_deg: 121.35,
-        wind: 5.0,
-        t_air: -10.0,
-        q_air: 1.2e-3,
-        cloud: 0.3,
-        sw_down: None,
-        lw_down: None,
-        ocean_heat_flux: None,
-    }
-}
 
 struct Case {
     name: String,
@@ -68,7 +54,7 @@ fn cases() -> Vec<Case> {
     let p = ThermoParams::default();
     let mut v = Vec::new();
     let f = |g: fn(ColumnForcing) -> ColumnForcing| -> Box<dyn Fn(f64) -> ColumnForcing> {
-        Box::new(move |t| g(base_forcing(t)))
+        Box::new(move |t| g(jz_forcing(t)))
     };
     for h in [0.01, 0.02, 0.05, 1.0, 5.0] {
         v.push(Case {
@@ -90,7 +76,7 @@ fn cases() -> Vec<Case> {
             forcing: Box::new(move |t| ColumnForcing {
                 t_air: ta,
                 q_air: if ta > 0.0 { 5e-3 } else { 5e-5 },
-                ..base_forcing(t)
+                ..jz_forcing(t)
             }),
             dt: 600.0,
             hours: 48.0,
@@ -121,7 +107,7 @@ fn cases() -> Vec<Case> {
         forcing: Box::new(|t| ColumnForcing {
             t_air: -0.5,
             q_air: 3.5e-3,
-            ..base_forcing(t)
+            ..jz_forcing(t)
         }),
         dt: 600.0,
         hours: 24.0,

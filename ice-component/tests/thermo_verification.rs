@@ -1,26 +1,13 @@
 //! Verification of the column thermodynamics against analytic solutions and conservation laws
 //! (PHYSICS.md §4). Tolerances are stated where they are checked.
 
+mod common;
+
+use common::{CASE, jz_forcing};
 use ice_component::thermo::column::{Column, ColumnForcing, step};
 use ice_component::thermo::params::{LatentHeat, Salinity, SurfaceTemperature, ThermoParams};
 
 const DAY: f64 = 86_400.0;
-const CASE: f64 = 948_674_400.0; // 2000-01-24 00:40 UTC
-
-fn forcing(t: f64) -> ColumnForcing {
-    ColumnForcing {
-        time_s: t,
-        lat_deg: 40.5,
-        lon_deg: 121.35,
-        wind: 5.0,
-        t_air: -10.0,
-        q_air: 1.2e-3,
-        cloud: 0.3,
-        sw_down: None,
-        lw_down: None,
-        ocean_heat_flux: None,
-    }
-}
 
 /// Stefan's problem: fresh ice (S = 0), base at 0 °C, surface held at −ΔT, no ocean heat, no
 /// heat capacity (c_i → 1e-6 of its value: Stefan's law assumes a linear profile):
@@ -48,7 +35,7 @@ fn stefan_growth_within_one_percent() {
         let dt = 3600.0;
         let steps = (30.0 * DAY / dt) as usize;
         for k in 0..steps {
-            let mut f = forcing(CASE + k as f64 * dt);
+            let mut f = jz_forcing(CASE + k as f64 * dt);
             f.ocean_heat_flux = Some(0.0);
             f.sw_down = Some(0.0); // Stefan's problem has no radiation inside the ice
             let r = step(&p, &mut col, &f, dt).unwrap();
@@ -85,7 +72,7 @@ fn zero_layer_stefan() {
     let mut col = Column::linear(&p, 0.1, -10.0);
     let dt = 600.0;
     for k in 0..(30.0 * DAY / dt) as usize {
-        let mut f = forcing(CASE + k as f64 * dt);
+        let mut f = jz_forcing(CASE + k as f64 * dt);
         f.ocean_heat_flux = Some(0.0);
         f.sw_down = Some(0.0);
         step(&p, &mut col, &f, dt).unwrap();
@@ -126,7 +113,7 @@ fn energy_is_conserved_in_growth_and_melt() {
         };
         let cold = |t| ColumnForcing {
             t_air: -20.0,
-            ..forcing(t)
+            ..jz_forcing(t)
         };
         let (c, worst) = run_budget(&p, 0.2, &cold, 600.0, 48.0);
         assert!(worst < 1e-3, "growth {sal:?}: residual {worst}");
@@ -136,7 +123,7 @@ fn energy_is_conserved_in_growth_and_melt() {
             q_air: 4.0e-3,
             sw_down: Some(400.0),
             ocean_heat_flux: Some(30.0),
-            ..forcing(t)
+            ..jz_forcing(t)
         };
         let (c, worst) = run_budget(&p, 0.2, &warm, 600.0, 48.0);
         assert!(worst < 1e-3, "melt {sal:?}: residual {worst}");

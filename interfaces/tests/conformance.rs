@@ -8,7 +8,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{Harness, Peer, unique_run, wait_peer_state};
+use common::{Harness, Peer, assert_bits_equal, unique_run, wait_peer_state};
 use interfaces::{
     Backend, Body, ComponentName, Control, Direction, Message, PeerState, RunId, Stream, Topic,
     TransportError, codec, testkit,
@@ -34,25 +34,6 @@ fn ocean(
 
 fn to_ice(run: &RunId, producer: &str) -> Topic {
     Topic::new(run, &ComponentName::new(producer).unwrap(), Stream::ToIce)
-}
-
-fn assert_bits_equal(a: &Message, b: &Message) {
-    assert_eq!(a.header, b.header);
-    let (_, sa) = a.body.field_set().unwrap();
-    let (_, sb) = b.body.field_set().unwrap();
-    assert_eq!(sa.grid, sb.grid);
-    assert_eq!(sa.fields.len(), sb.fields.len());
-    for (fa, fb) in sa.fields.iter().zip(&sb.fields) {
-        assert_eq!(fa.name, fb.name);
-        assert!(
-            fa.data
-                .iter()
-                .zip(&fb.data)
-                .all(|(x, y)| x.to_bits() == y.to_bits()),
-            "field {} differs",
-            fa.name
-        );
-    }
 }
 
 /// 300 messages published back to back (far faster than any coupling cadence) arrive complete

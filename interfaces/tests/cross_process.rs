@@ -7,7 +7,7 @@ mod common;
 
 use std::time::Duration;
 
-use common::{Harness, Peer, unique_run};
+use common::{Harness, Peer, assert_bits_equal, unique_run};
 use interfaces::{Backend, ComponentName, Stream, Topic, testkit};
 
 const T: Duration = Duration::from_secs(30);
@@ -70,21 +70,13 @@ fn exchange(backend: Backend) {
             got.header.model_time_s.to_bits(),
             sent.header.model_time_s.to_bits()
         );
-        let (_, gs) = got.body.field_set().unwrap();
-        assert_eq!(gs.grid, set.grid);
-        assert_eq!(gs.fields.len(), 6);
-        for (a, b) in gs.fields.iter().zip(&set.fields) {
-            assert_eq!(a.name, b.name);
-            assert_eq!(a.data.len(), 600 * 480);
-            assert!(
-                a.data
-                    .iter()
-                    .zip(&b.data)
-                    .all(|(x, y)| x.to_bits() == y.to_bits()),
-                "field {} changed on the way back",
-                a.name
-            );
-        }
+        let mut expected = sent.clone();
+        expected.header.producer = echo.clone();
+        assert_bits_equal(&got, &expected);
+        assert_eq!(
+            got.body.field_set().unwrap().1.fields[0].data.len(),
+            600 * 480
+        );
     }
     peer.wait_success(T);
 }
@@ -97,4 +89,80 @@ fn iceoryx2_two_processes_bit_identical() {
 #[test]
 fn zenoh_two_processes_bit_identical() {
     exchange(Backend::Zenoh);
+}
+
+/// SIGTERM and SIGINT reach a process blocked in a receive: it stops within a bounded time with
+/// the `Interrupted` error, instead of dying mid-message or hanging.
+fn termination_interrupts_a_blocked_receive(backend: Backend, signal: i32) {
+    use std::io::Read;
+    let h = Harness::new(backend);
+    let run = unique_run("signal");
+    let mut args = vec!["echo".to_owned()];
+    args.extend(h.peer_args(true));
+    args.extend(
+        [
+            "--run",
+            run.as_str(),
+            "--name",
+            "echo",
+            "--from",
+            "ocean",
+            "--count",
+            "1",
+            "--timeout",
+            "60",
+        ]
+        .map(String::from),
+    );
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_bus-peer"))
+        .args(&args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for "ready": the peer is now waiting for a subscriber of its echo topic.
+    let mut out = child.stdout.take().unwrap();
+    let mut buf = [0u8; 6];
+    out.read_exact(&mut buf).unwrap();
+    assert_eq!(&buf, b"ready\n");
+    std::thread::sleep(Duration::from_millis(300));
+    // SAFETY: sending a signal to our own child process.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, signal) }, 0);
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "no exit 5 s after the signal"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(!status.success());
+    assert!(
+        status.code().is_some(),
+        "killed by the signal instead of handling it: {status}"
+    );
+    assert!(
+        err.contains("interrupted by a termination request"),
+        "{err}"
+    );
+}
+
+#[test]
+fn iceoryx2_sigterm_interrupts() {
+    termination_interrupts_a_blocked_receive(Backend::Iceoryx2, libc::SIGTERM);
+}
+
+#[test]
+fn zenoh_sigint_interrupts() {
+    termination_interrupts_a_blocked_receive(Backend::Zenoh, libc::SIGINT);
 }

@@ -91,6 +91,7 @@ impl IoxTransport {
     /// Creates the node (cleaning up nodes of dead processes first).
     pub fn new(cfg: &TransportConfig) -> Result<Self, TransportError> {
         iceoryx2::prelude::set_log_level(LogLevel::Error);
+        crate::signals::install();
         let name = NodeName::new(&node_name(&cfg.run, &cfg.component))
             .map_err(|e| err(format!("node name: {e:?}")))?;
         let node = NodeBuilder::new()

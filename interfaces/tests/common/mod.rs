@@ -165,3 +165,24 @@ pub fn wait_peer_state(
         std::thread::sleep(Duration::from_millis(10));
     }
 }
+
+/// Asserts that two field messages are equal bit for bit (header, grid, every value).
+pub fn assert_bits_equal(a: &interfaces::Message, b: &interfaces::Message) {
+    assert_eq!(a.header, b.header);
+    let (_, sa) = a.body.field_set().unwrap();
+    let (_, sb) = b.body.field_set().unwrap();
+    assert_eq!(sa.grid, sb.grid);
+    assert_eq!(sa.fields.len(), sb.fields.len());
+    for (fa, fb) in sa.fields.iter().zip(&sb.fields) {
+        assert_eq!(fa.name, fb.name);
+        assert_eq!(fa.data.len(), fb.data.len());
+        assert!(
+            fa.data
+                .iter()
+                .zip(&fb.data)
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "field {} differs",
+            fa.name
+        );
+    }
+}
