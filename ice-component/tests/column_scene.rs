@@ -250,3 +250,55 @@ fn weather_csv_errors_name_line_and_column() {
         }
     }
 }
+
+/// The paper's account of JZ20-2 (§4.3): "the ice grows at night and thins by day". With the
+/// paper's literal forms — eq. 8-9 as printed, without albedo, so the ice absorbs all of Q_se,
+/// and ρL in eq. 18-19 — the surface reaches its melting point around Beijing noon and the
+/// thickness falls through the early afternoon, then grows through the night; with the
+/// corrected defaults (albedo 0.57 for thick ice) daytime growth only slows (test above). So
+/// the paper's daytime thinning follows from its omitted albedo under this weather.
+#[test]
+fn paper_literal_forms_grow_at_night_and_thin_by_day() {
+    let out = std::env::temp_dir().join(unique_run_id("jz20-2-paper"));
+    let scene = repo().join("scenes/jz20-2-column-paper.toml");
+    let mut p = Proc::spawn(
+        SEAICE,
+        &[
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    )
+    .unwrap();
+    let (status, lines) = p.wait_exit(Duration::from_secs(120));
+    assert!(status.success(), "{}", lines.join("\n"));
+    let csv = std::fs::read_to_string(out.join("column.csv")).unwrap();
+    let rows: Vec<Vec<String>> = csv
+        .lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    let col = |name: &str| rows[0].iter().position(|h| h == name).unwrap();
+    let h_at = |stamp: &str| -> f64 {
+        rows.iter()
+            .find(|r| r[col("time_utc")] == stamp)
+            .unwrap_or_else(|| panic!("{stamp}"))[col("thickness_m")]
+        .parse()
+        .unwrap()
+    };
+    for day in ["24", "25"] {
+        let noon = h_at(&format!("2000-01-{day}T04:40:00Z")); // 12:40 Beijing time
+        let afternoon = h_at(&format!("2000-01-{day}T07:40:00Z")); // 15:40
+        let next = if day == "24" { "25" } else { "26" };
+        let morning = h_at(&format!("2000-01-{next}T00:40:00Z")); // 08:40 next day
+        assert!(
+            afternoon < noon,
+            "day {day}: no daytime thinning ({noon} → {afternoon})"
+        );
+        assert!(
+            morning > afternoon + 0.003,
+            "day {day}: no night growth ({afternoon} → {morning})"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
