@@ -17,10 +17,11 @@ fn repo() -> PathBuf {
         .to_path_buf()
 }
 
-#[test]
-fn jz20_2_column_scene_runs_and_writes_the_hourly_csv() {
-    let out = std::env::temp_dir().join(unique_run_id("jz20-2"));
-    let scene = repo().join("scenes/jz20-2-column.toml");
+/// Runs `seaice run scenes/<scene> --out <tmp>` and returns the output folder and the CSV rows
+/// (header first).
+fn run_scene(scene: &str) -> (PathBuf, Vec<Vec<String>>) {
+    let out = std::env::temp_dir().join(unique_run_id(scene.trim_end_matches(".toml")));
+    let scene = repo().join("scenes").join(scene);
     let mut p = Proc::spawn(
         SEAICE,
         &[
@@ -34,10 +35,16 @@ fn jz20_2_column_scene_runs_and_writes_the_hourly_csv() {
     let (status, lines) = p.wait_exit(Duration::from_secs(120));
     assert!(status.success(), "{}", lines.join("\n"));
     let csv = std::fs::read_to_string(out.join("column.csv")).unwrap();
-    let rows: Vec<Vec<String>> = csv
+    let rows = csv
         .lines()
         .map(|l| l.split(',').map(String::from).collect())
         .collect();
+    (out, rows)
+}
+
+#[test]
+fn jz20_2_column_scene_runs_and_writes_the_hourly_csv() {
+    let (out, rows) = run_scene("jz20-2-column.toml");
     let header = &rows[0];
     // 48 hourly records plus the initial state.
     assert_eq!(rows.len(), 1 + 49);
@@ -259,25 +266,7 @@ fn weather_csv_errors_name_line_and_column() {
 /// the paper's daytime thinning follows from its omitted albedo under this weather.
 #[test]
 fn paper_literal_forms_grow_at_night_and_thin_by_day() {
-    let out = std::env::temp_dir().join(unique_run_id("jz20-2-paper"));
-    let scene = repo().join("scenes/jz20-2-column-paper.toml");
-    let mut p = Proc::spawn(
-        SEAICE,
-        &[
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-    )
-    .unwrap();
-    let (status, lines) = p.wait_exit(Duration::from_secs(120));
-    assert!(status.success(), "{}", lines.join("\n"));
-    let csv = std::fs::read_to_string(out.join("column.csv")).unwrap();
-    let rows: Vec<Vec<String>> = csv
-        .lines()
-        .map(|l| l.split(',').map(String::from).collect())
-        .collect();
+    let (out, rows) = run_scene("jz20-2-column-paper.toml");
     let col = |name: &str| rows[0].iter().position(|h| h == name).unwrap();
     let h_at = |stamp: &str| -> f64 {
         rows.iter()
