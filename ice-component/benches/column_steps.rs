@@ -2,6 +2,9 @@
 //! layers, on one thread and with rayon over 10^5 columns.
 //!
 //! Run: `cargo bench -p ice-component --bench column_steps` (prints a Markdown table).
+//! `COLUMN_BENCH_N` (columns, default 10^5) and `COLUMN_BENCH_LAYERS` (one of 0, 1, 10, 20) narrow
+//! the run, e.g. for repeatable instruction counts:
+//! `COLUMN_BENCH_N=2000 COLUMN_BENCH_LAYERS=10 RAYON_NUM_THREADS=1 valgrind --tool=callgrind <bench binary>`.
 //! Each column is a JZ20-2-like winter column (0.2 m, S = 5 ppt) under a cold night and a sunny
 //! noon in turn, dt = 600 s; every column gets slightly different forcing so no two are equal.
 
@@ -11,7 +14,13 @@ use ice_component::thermo::column::{Column, ColumnForcing, step};
 use ice_component::thermo::params::ThermoParams;
 use rayon::prelude::*;
 
-const N: usize = 100_000;
+/// Columns per run; `COLUMN_BENCH_N` overrides it (e.g. for instruction counts under callgrind).
+fn n_columns() -> usize {
+    std::env::var("COLUMN_BENCH_N")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(100_000)
+}
 const STEPS: usize = 6;
 
 fn forcing(k: usize, i: usize) -> ColumnForcing {
@@ -46,7 +55,8 @@ fn mean_iterations(p: &ThermoParams) -> f64 {
 }
 
 fn run(p: &ThermoParams, parallel: bool) -> f64 {
-    let mut cols: Vec<Column> = (0..N)
+    let n = n_columns();
+    let mut cols: Vec<Column> = (0..n)
         .map(|i| Column::linear(p, 0.2 + 1e-6 * i as f64, -8.0))
         .collect();
     let t0 = Instant::now();
@@ -63,7 +73,7 @@ fn run(p: &ThermoParams, parallel: bool) -> f64 {
     }
     let dt = t0.elapsed().as_secs_f64();
     std::hint::black_box(&cols);
-    (N * STEPS) as f64 / dt
+    (n * STEPS) as f64 / dt
 }
 
 fn main() {
@@ -72,7 +82,13 @@ fn main() {
         "| model | 1 thread (column-steps/s) | rayon, {threads} threads (column-steps/s) | speed-up | mean iterations |"
     );
     println!("|---|---|---|---|---|");
-    for layers in [0usize, 1, 10, 20] {
+    let only: Option<usize> = std::env::var("COLUMN_BENCH_LAYERS")
+        .ok()
+        .and_then(|v| v.parse().ok());
+    for layers in [0usize, 1, 10, 20]
+        .into_iter()
+        .filter(|l| only.is_none_or(|o| o == *l))
+    {
         let p = ThermoParams {
             layers,
             ..ThermoParams::default()
