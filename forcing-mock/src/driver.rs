@@ -112,19 +112,11 @@ pub fn run_forcing(
     let mut control_pub = t.publisher(&Topic::new(&run, &me, Stream::Control))?;
 
     let provides: Vec<FieldSpec> = catalogue::fields_of(plan.provides)
-        .map(|q| FieldSpec {
-            direction: plan.provides,
-            name: q.name.into(),
-            unit: q.unit.into(),
-        })
+        .map(FieldSpec::of)
         .collect();
     let needs: Vec<FieldSpec> = catalogue::fields_of(plan.feedback)
         .filter(|q| !q.optional)
-        .map(|q| FieldSpec {
-            direction: plan.feedback,
-            name: q.name.into(),
-            unit: q.unit.into(),
-        })
+        .map(FieldSpec::of)
         .collect();
     let hs = Message::new(
         &run,

@@ -53,12 +53,7 @@ struct Bus {
 impl Bus {
     fn open(&self, run: &RunId, component: ComponentName) -> Result<Box<dyn transport::Transport>> {
         let mut cfg = TransportConfig::new(self.transport, run.clone(), component);
-        let mut z = ZenohConfig::default();
-        if !self.listen.is_empty() {
-            z.listen.clone_from(&self.listen);
-        }
-        z.connect.clone_from(&self.connect);
-        cfg.zenoh = z;
+        cfg.zenoh = ZenohConfig::from_endpoints(&self.listen, &self.connect);
         transport::open(&cfg).context("opening the transport")
     }
     fn run(&self) -> RunId {

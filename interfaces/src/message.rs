@@ -101,6 +101,17 @@ pub struct FieldSpec {
     pub unit: String,
 }
 
+impl FieldSpec {
+    /// The spec of a catalogue entry.
+    pub fn of(q: &crate::catalogue::Quantity) -> FieldSpec {
+        FieldSpec {
+            direction: q.direction,
+            name: q.name.to_owned(),
+            unit: q.unit.to_owned(),
+        }
+    }
+}
+
 /// What a component announces before the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Handshake {

@@ -13,6 +13,22 @@ use interfaces::{Backend, ComponentName, Stream, Topic, testkit};
 const T: Duration = Duration::from_secs(30);
 const STEPS: u64 = 5;
 
+/// Arguments of `bus-peer echo` named "echo", echoing `count` messages of "ocean" in `run`.
+fn echo_args(h: &Harness, hub: bool, run: &str, count: u64, timeout_s: u64) -> Vec<String> {
+    let mut args = vec!["echo".to_owned()];
+    args.extend(h.peer_args(hub));
+    for a in ["--run", run, "--name", "echo", "--from", "ocean"] {
+        args.push(a.to_owned());
+    }
+    args.extend([
+        "--count".to_owned(),
+        count.to_string(),
+        "--timeout".to_owned(),
+        timeout_s.to_string(),
+    ]);
+    args
+}
+
 fn exchange(backend: Backend) {
     let h = Harness::new(backend);
     let run = unique_run("xproc");
@@ -26,21 +42,7 @@ fn exchange(backend: Backend) {
         .subscriber(&Topic::new(&run, &echo, Stream::ToIce))
         .unwrap();
 
-    let mut args = vec!["echo".to_owned()];
-    args.extend(h.peer_args(false));
-    args.extend(
-        [
-            "--run",
-            run.as_str(),
-            "--name",
-            "echo",
-            "--from",
-            "ocean",
-            "--count",
-            &STEPS.to_string(),
-        ]
-        .map(String::from),
-    );
+    let args = echo_args(&h, false, run.as_str(), STEPS, 30);
     let mut peer = Peer::spawn(&args);
     assert_eq!(peer.line(T), "ready");
     publisher.wait_for_subscribers(1, T).unwrap();
@@ -97,23 +99,7 @@ fn termination_interrupts_a_blocked_receive(backend: Backend, signal: i32) {
     use std::io::Read;
     let h = Harness::new(backend);
     let run = unique_run("signal");
-    let mut args = vec!["echo".to_owned()];
-    args.extend(h.peer_args(true));
-    args.extend(
-        [
-            "--run",
-            run.as_str(),
-            "--name",
-            "echo",
-            "--from",
-            "ocean",
-            "--count",
-            "1",
-            "--timeout",
-            "60",
-        ]
-        .map(String::from),
-    );
+    let args = echo_args(&h, true, run.as_str(), 1, 60);
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_bus-peer"))
         .args(&args)
         .stdout(std::process::Stdio::piped())

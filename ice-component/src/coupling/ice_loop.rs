@@ -138,23 +138,12 @@ pub fn run_ice_loop(
             return Err(why);
         }
     }
-    let needs = NEEDS
-        .iter()
-        .map(|n| {
-            let q = catalogue::lookup(Direction::OceanToIce, n).expect("catalogue field");
-            FieldSpec {
-                direction: Direction::OceanToIce,
-                name: q.name.into(),
-                unit: q.unit.into(),
-            }
-        })
+    let needs = catalogue::fields_of(Direction::OceanToIce)
+        .filter(|q| NEEDS.contains(&q.name))
+        .map(FieldSpec::of)
         .collect();
     let provides = catalogue::fields_of(Direction::IceToOcean)
-        .map(|q| FieldSpec {
-            direction: Direction::IceToOcean,
-            name: q.name.into(),
-            unit: q.unit.into(),
-        })
+        .map(FieldSpec::of)
         .collect();
     for p in [&mut hs_pub, &mut feedback, &mut control_pub] {
         p.wait_for_subscribers(1, timeout)?;

@@ -455,6 +455,39 @@ pub fn step(
     Ok(rep)
 }
 
+/// Melts `energy` (J/m²) worth of ice from the top (`from_top`) or the bottom slab by slab,
+/// `cost(e)` being the energy to melt 1 m³ of ice of enthalpy `e`; returns the thickness melted
+/// and the energy left over when no ice remains.
+fn melt_end(
+    slabs: &mut Vec<(f64, f64)>,
+    mut energy: f64,
+    from_top: bool,
+    cost: &dyn Fn(f64) -> f64,
+) -> (f64, f64) {
+    let mut melted = 0.0;
+    while energy > 0.0 {
+        let Some(k) = (if from_top {
+            (!slabs.is_empty()).then_some(0)
+        } else {
+            slabs.len().checked_sub(1)
+        }) else {
+            return (melted, energy);
+        };
+        let slab = &mut slabs[k];
+        let c = cost(slab.1).max(1.0);
+        if c * slab.0 <= energy {
+            energy -= c * slab.0;
+            melted += slab.0;
+            slabs.remove(k);
+        } else {
+            melted += energy / c;
+            slab.0 -= energy / c;
+            energy = 0.0;
+        }
+    }
+    (melted, 0.0)
+}
+
 /// Applies surface melt (`melt_top` J/m²), basal growth (`base_net` > 0, J/m²) or basal melt
 /// (`base_net` < 0), remaps the layers to equal thickness conserving enthalpy, changes regime
 /// when the thickness crosses `min_layered_thickness`. Returns heat left over when the ice
@@ -488,26 +521,8 @@ fn grow_and_melt(
             -e
         }
     };
-    let mut leftover = 0.0;
     // Surface melt from the top.
-    let mut energy = melt_top;
-    let mut melted_top = 0.0;
-    while energy > 0.0 {
-        let Some(first) = slabs.first_mut() else {
-            leftover += energy;
-            break;
-        };
-        let cost = melt_cost(first.1).max(1.0);
-        if cost * first.0 <= energy {
-            energy -= cost * first.0;
-            melted_top += first.0;
-            slabs.remove(0);
-        } else {
-            melted_top += energy / cost;
-            first.0 -= energy / cost;
-            energy = 0.0;
-        }
-    }
+    let (melted_top, mut leftover) = melt_end(&mut slabs, melt_top, true, &melt_cost);
     rep.dh_top = -melted_top;
     let mut dh_bottom = 0.0;
     if base_net >= 0.0 {
@@ -518,23 +533,9 @@ fn grow_and_melt(
             leftover -= base_net;
         }
     } else {
-        let mut energy = -base_net;
-        while energy > 0.0 {
-            let Some(last) = slabs.last_mut() else {
-                leftover += energy;
-                break;
-            };
-            let cost = melt_cost(last.1).max(1.0);
-            if cost * last.0 <= energy {
-                energy -= cost * last.0;
-                dh_bottom -= last.0;
-                slabs.pop();
-            } else {
-                dh_bottom -= energy / cost;
-                last.0 -= energy / cost;
-                energy = 0.0;
-            }
-        }
+        let (melted, rest) = melt_end(&mut slabs, -base_net, false, &melt_cost);
+        dh_bottom = -melted;
+        leftover += rest;
     }
     let h: f64 = slabs.iter().map(|s| s.0).sum();
     rep.dh_bottom = dh_bottom;

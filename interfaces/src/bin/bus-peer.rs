@@ -54,12 +54,7 @@ struct Common {
 impl Common {
     fn open(&self) -> Result<Box<dyn transport::Transport>> {
         let mut cfg = TransportConfig::new(self.backend, self.run.clone(), self.name.clone());
-        let mut z = ZenohConfig::default();
-        if !self.listen.is_empty() {
-            z.listen.clone_from(&self.listen);
-        }
-        z.connect.clone_from(&self.connect);
-        cfg.zenoh = z;
+        cfg.zenoh = ZenohConfig::from_endpoints(&self.listen, &self.connect);
         cfg.receive_spin = Duration::from_micros(self.spin_us);
         transport::open(&cfg).context("opening the transport")
     }

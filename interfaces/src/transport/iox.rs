@@ -37,7 +37,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 
 use super::{
     Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
-    check_topic, wait_for_message,
+    check_termination, check_topic, wait_for_message,
 };
 use crate::codec;
 use crate::message::Message;
@@ -58,14 +58,6 @@ fn err(what: impl std::fmt::Display) -> TransportError {
 
 fn node_name(run: &RunId, component: &ComponentName) -> String {
     format!("{TOPIC_PREFIX}/{run}/{component}")
-}
-
-fn check_termination() -> Result<(), TransportError> {
-    if crate::signals::termination_requested() {
-        Err(TransportError::Interrupted)
-    } else {
-        Ok(())
-    }
 }
 
 /// One component's iceoryx2 transport (an iceoryx2 node).

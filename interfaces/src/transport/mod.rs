@@ -159,10 +159,11 @@ pub trait Publisher {
     /// Number of subscribers currently connected.
     fn subscriber_count(&mut self) -> Result<usize, TransportError>;
 
-    /// Waits until at least `n` subscribers are connected.
+    /// Waits until at least `n` subscribers are connected (stops on SIGINT/SIGTERM).
     fn wait_for_subscribers(&mut self, n: usize, timeout: Duration) -> Result<(), TransportError> {
         let deadline = std::time::Instant::now() + timeout;
         loop {
+            check_termination()?;
             let found = self.subscriber_count()?;
             if found >= n {
                 return Ok(());
@@ -248,6 +249,15 @@ pub trait Transport {
     fn peer_state(&mut self, peer: &ComponentName) -> Result<PeerState, TransportError>;
 }
 
+/// `Err(Interrupted)` once SIGINT or SIGTERM has been received.
+pub(crate) fn check_termination() -> Result<(), TransportError> {
+    if crate::signals::termination_requested() {
+        Err(TransportError::Interrupted)
+    } else {
+        Ok(())
+    }
+}
+
 /// Checks that `msg` belongs on `topic` before it is sent.
 pub(crate) fn check_topic(topic: &Topic, msg: &Message) -> Result<(), TransportError> {
     codec::check_belongs(msg, topic).map_err(TransportError::WrongTopic)
@@ -278,9 +288,7 @@ pub(crate) fn wait_for_message(
             std::hint::spin_loop();
             continue;
         }
-        if crate::signals::termination_requested() {
-            return Err(TransportError::Interrupted);
-        }
+        check_termination()?;
         if now >= deadline {
             return Err(TransportError::Timeout {
                 topic: topic.to_string(),

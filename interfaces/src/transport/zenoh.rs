@@ -38,14 +38,6 @@ fn err(what: impl std::fmt::Display) -> TransportError {
     TransportError::backend(NAME, what)
 }
 
-fn check_termination() -> Result<(), TransportError> {
-    if crate::signals::termination_requested() {
-        Err(TransportError::Interrupted)
-    } else {
-        Ok(())
-    }
-}
-
 /// Endpoints of a zenoh peer.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ZenohConfig {
@@ -66,6 +58,17 @@ impl Default for ZenohConfig {
 }
 
 impl ZenohConfig {
+    /// Listen on `listen` (the default ephemeral loopback port if empty) and connect to `connect`,
+    /// as given on a command line.
+    pub fn from_endpoints(listen: &[String], connect: &[String]) -> Self {
+        let mut z = Self::default();
+        if !listen.is_empty() {
+            z.listen = listen.to_vec();
+        }
+        z.connect = connect.to_vec();
+        z
+    }
+
     /// A hub on `endpoint`: listens there.
     pub fn hub(endpoint: &str) -> Self {
         Self {
@@ -105,6 +108,23 @@ fn serde_json_list(v: &[String]) -> String {
         .map(|s| format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\"")))
         .collect();
     format!("[{}]", items.join(","))
+}
+
+/// Number of liveliness tokens matching `key` (alive components or subscribers).
+fn count_tokens(session: &zenoh::Session, key: &str) -> Result<usize, TransportError> {
+    let replies = session
+        .liveliness()
+        .get(key)
+        .timeout(QUERY_TIMEOUT)
+        .wait()
+        .map_err(|e| err(format!("liveliness query {key}: {e}")))?;
+    let mut n = 0;
+    while let Ok(reply) = replies.recv() {
+        if reply.result().is_ok() {
+            n += 1;
+        }
+    }
+    Ok(n)
 }
 
 /// One component's zenoh session.
@@ -151,23 +171,6 @@ impl ZenohTransport {
             send_timeout: cfg.send_timeout,
             spin: cfg.receive_spin,
         })
-    }
-
-    fn count_tokens(&self, key: &str) -> Result<usize, TransportError> {
-        let replies = self
-            .session
-            .liveliness()
-            .get(key)
-            .timeout(QUERY_TIMEOUT)
-            .wait()
-            .map_err(|e| err(format!("liveliness query {key}: {e}")))?;
-        let mut n = 0;
-        while let Ok(reply) = replies.recv() {
-            if reply.result().is_ok() {
-                n += 1;
-            }
-        }
-        Ok(n)
     }
 }
 
@@ -222,7 +225,7 @@ impl Transport for ZenohTransport {
     }
 
     fn peer_state(&mut self, peer: &ComponentName) -> Result<PeerState, TransportError> {
-        let alive = self.count_tokens(&Topic::liveliness_key(&self.run, peer))? > 0;
+        let alive = count_tokens(&self.session, &Topic::liveliness_key(&self.run, peer))? > 0;
         Ok(if alive {
             self.seen.insert(peer.clone());
             PeerState::Alive
@@ -284,39 +287,7 @@ impl Publisher for ZenohPublisher {
         if !matching {
             return Ok(0);
         }
-        let replies = self
-            .session
-            .liveliness()
-            .get(&self.tokens)
-            .timeout(QUERY_TIMEOUT)
-            .wait()
-            .map_err(|e| err(format!("liveliness query {}: {e}", self.tokens)))?;
-        let mut n = 0;
-        while let Ok(reply) = replies.recv() {
-            if reply.result().is_ok() {
-                n += 1;
-            }
-        }
-        Ok(n)
-    }
-    fn wait_for_subscribers(&mut self, n: usize, timeout: Duration) -> Result<(), TransportError> {
-        let deadline = Instant::now() + timeout;
-        loop {
-            check_termination()?;
-            let found = self.subscriber_count()?;
-            if found >= n {
-                return Ok(());
-            }
-            if Instant::now() >= deadline {
-                return Err(TransportError::NoSubscribers {
-                    topic: self.topic.to_string(),
-                    found,
-                    wanted: n,
-                    timeout,
-                });
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
+        count_tokens(&self.session, &self.tokens)
     }
 }
 
