@@ -360,14 +360,20 @@ pub fn step(
         let s = s_of(n);
         let dz = col.h / n as f64;
         let pen = i0 * absorbed;
+        // Beer's law: layer k absorbs pen (e^{-κ z_k} - e^{-κ z_{k+1}}); the attenuation over
+        // one layer is the same factor for every layer.
+        let per_layer = (-p.extinction * dz).exp();
+        let mut above = 1.0;
         let source: Vec<f64> = (0..n)
-            .map(|k| {
-                let (z0, z1) = (k as f64 * dz, (k + 1) as f64 * dz);
-                pen * ((-p.extinction * z0).exp() - (-p.extinction * z1).exp())
+            .map(|_| {
+                let below = above * per_layer;
+                let absorbed = pen * (above - below);
+                above = below;
+                absorbed
             })
             .collect();
         fl.sw_absorbed_internal = source.iter().sum();
-        fl.sw_transmitted = pen * (-p.extinction * col.h).exp();
+        fl.sw_transmitted = pen * above;
         let flux = |t: f64| surf.flux(t);
         let top = match p.surface {
             SurfaceTemperature::EnergyBalance => Top::Free {
@@ -439,7 +445,16 @@ pub fn step(
     fl.sensible = sensible(p, f.wind, f.t_air, col.t_surface);
     fl.latent = latent(p, f.wind, f.q_air, col.t_surface);
 
-    let to_ocean = grow_and_melt(p, col, melt_top_energy, base_net, q_new, &mut rep);
+    let s_now = s_of(col.t.len());
+    let to_ocean = grow_and_melt(
+        p,
+        col,
+        (&s_now[..], &s_layers[..]),
+        melt_top_energy,
+        base_net,
+        q_new,
+        &mut rep,
+    );
     rep.to_ocean = to_ocean / dt;
     rep.open_water = col.h <= OPEN_WATER;
     let e_after = col.enthalpy_with(p, &s_of(col.t.len()));
@@ -492,9 +507,12 @@ fn melt_end(
 /// (`base_net` < 0), remaps the layers to equal thickness conserving enthalpy, changes regime
 /// when the thickness crosses `min_layered_thickness`. Returns heat left over when the ice
 /// melted out (J/m²), which goes to the ocean.
+///
+/// `salinity` holds the layer salinities of the column as it is and of `p.layers` layers.
 fn grow_and_melt(
     p: &ThermoParams,
     col: &mut Column,
+    salinity: (&[f64], &[f64]),
     melt_top: f64,
     base_net: f64,
     q_new: f64,
@@ -506,13 +524,15 @@ fn grow_and_melt(
         vec![(col.h, -q_new)]
     } else {
         let n = col.t.len();
-        let s = p.layer_salinity(n);
         let dz = col.h / n as f64;
-        col.t
-            .iter()
-            .zip(&s)
-            .map(|(&t, &s)| (dz, enthalpy(p, t, s)))
-            .collect()
+        let mut slabs = Vec::with_capacity(n + 1);
+        slabs.extend(
+            col.t
+                .iter()
+                .zip(salinity.0)
+                .map(|(&t, &s)| (dz, enthalpy(p, t, s))),
+        );
+        slabs
     };
     let melt_cost = |e: f64| {
         if literal {
@@ -557,13 +577,13 @@ fn grow_and_melt(
         col.h = -total_e / q_new;
         return leftover;
     }
-    let s = p.layer_salinity(n);
+    let s = salinity.1;
     if col.t.is_empty() {
         // From the zero-layer model to layers: a linear profile, thickness chosen to keep E.
         let prof = linear_profile(p, col.t_surface, n);
         let mean_e: f64 = prof
             .iter()
-            .zip(&s)
+            .zip(s)
             .map(|(&t, &s)| enthalpy(p, t, s))
             .sum::<f64>()
             / n as f64;
@@ -596,17 +616,18 @@ fn grow_and_melt(
         }
     }
     col.h = h;
-    col.t = out
-        .iter()
-        .zip(&s)
-        .map(|(&e_tot, &s)| temperature(p, e_tot / dz, s))
-        .collect();
+    col.t.clear();
+    col.t.extend(
+        out.iter()
+            .zip(s)
+            .map(|(&e_tot, &s)| temperature(p, e_tot / dz, s)),
+    );
     // The inversion clamps at the melting point; report what that discarded as heat to the
     // ocean so the budget stays honest (it is zero unless a layer is fully melted).
     let e_new: f64 = col
         .t
         .iter()
-        .zip(&s)
+        .zip(s)
         .map(|(&t, &s)| enthalpy(p, t, s) * dz)
         .sum();
     leftover + (total_e - e_new).max(0.0)

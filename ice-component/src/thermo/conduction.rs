@@ -67,6 +67,11 @@ pub struct NoConvergence {
     pub change: f64,
 }
 
+thread_local! {
+    /// Work arrays of [`conduct`], reused across calls on a thread.
+    static SCRATCH: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// Solves a tridiagonal system in place (Thomas algorithm); `x` receives the solution.
 fn thomas(lower: &[f64], diag: &mut [f64], upper: &[f64], rhs: &mut [f64], x: &mut [f64]) {
     let n = diag.len();
@@ -94,27 +99,71 @@ pub fn conduct(
     dt: f64,
 ) -> Result<Conduction, NoConvergence> {
     let n = t.len();
+    let m = n + 1;
+    // All work arrays live in one scratch slice kept per thread (this is the innermost loop of
+    // every column; allocating or zeroing the arrays each step cost a fifth of the step).
+    SCRATCH.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut buf) => {
+            if buf.len() < 7 * n + 5 * m {
+                buf.resize(7 * n + 5 * m, 0.0);
+            }
+            conduct_in(p, h, t, s, t_base, source, top, dt, &mut buf)
+        }
+        // Only if a flux callback itself ran a conduction on this thread.
+        Err(_) => conduct_in(
+            p,
+            h,
+            t,
+            s,
+            t_base,
+            source,
+            top,
+            dt,
+            &mut vec![0.0; 7 * n + 5 * m],
+        ),
+    })
+}
+
+#[allow(clippy::too_many_arguments)] // as `conduct`, plus the scratch space
+fn conduct_in(
+    p: &ThermoParams,
+    h: f64,
+    t: &mut [f64],
+    s: &[f64],
+    t_base: f64,
+    source: &[f64],
+    top: Top<'_>,
+    dt: f64,
+    scratch: &mut [f64],
+) -> Result<Conduction, NoConvergence> {
+    let n = t.len();
+    let m = n + 1;
+    let (t_old, rest) = scratch[..7 * n + 5 * m].split_at_mut(n);
+    let (warm, rest) = rest.split_at_mut(n);
+    let (t_prev, rest) = rest.split_at_mut(n);
+    let (iter_t, rest) = rest.split_at_mut(n);
+    let (k_int, rest) = rest.split_at_mut(n);
+    let (cap, rest) = rest.split_at_mut(n);
+    let (e_prev, rest) = rest.split_at_mut(n);
+    let (lower, rest) = rest.split_at_mut(m);
+    let (diag, rest) = rest.split_at_mut(m);
+    let (upper, rest) = rest.split_at_mut(m);
+    let (rhs, x) = rest.split_at_mut(m);
     let dz = h / n as f64;
-    let t_old: Vec<f64> = t.to_vec();
+    t_old.copy_from_slice(t);
     // Warmest admissible temperature of each layer and the old temperatures held below it.
-    let warm: Vec<f64> = s.iter().map(|&sk| warmest(p, sk)).collect();
-    let t_prev: Vec<f64> = t_old.iter().zip(&warm).map(|(&a, &w)| a.min(w)).collect();
+    for k in 0..n {
+        warm[k] = warmest(p, s[k]);
+        t_prev[k] = t_old[k].min(warm[k]);
+        e_prev[k] = enthalpy(p, t_prev[k], s[k]);
+    }
+    let dz_dt = dz / dt;
     let (mut ts, mut fixed_top) = match top {
         Top::Fixed(v) => (v, true),
         Top::Free { t_melt, .. } => (t_old[0].min(t_melt), false),
     };
     let mut capped = false;
-    let mut iter_t: Vec<f64> = t_old.clone();
-    let m = n + 1;
-    let (mut lower, mut diag, mut upper, mut rhs, mut x) = (
-        vec![0.0; m],
-        vec![0.0; m],
-        vec![0.0; m],
-        vec![0.0; m],
-        vec![0.0; m],
-    );
-    let mut k_int = vec![0.0; n];
-    let mut cap = vec![0.0; n];
+    iter_t.copy_from_slice(t_old);
     let mut change = f64::INFINITY;
     let mut iterations = 0;
     let mut converged = false;
@@ -158,7 +207,7 @@ pub fn conduct(
             rhs[1] += g_top * ts;
             lower[1] = 0.0;
         }
-        thomas(&lower, &mut diag, &upper, &mut rhs, &mut x);
+        thomas(lower, diag, upper, rhs, x);
         // Near the melting point the brine capacity changes by orders of magnitude between
         // iterates; if plain Picard has not settled, under-relax it.
         if iterations > 10 {
@@ -182,11 +231,8 @@ pub fn conduct(
         let mismatch = || -> f64 {
             (0..n)
                 .map(|k| {
-                    let (t0, t1) = (t_prev[k], x[k + 1].min(warm[k]));
-                    (cap[k] * dt * (t1 - t0) / dz - (enthalpy(p, t1, s[k]) - enthalpy(p, t0, s[k])))
-                        .abs()
-                        * dz
-                        / dt
+                    let t1 = x[k + 1].min(warm[k]);
+                    (cap[k] * (t1 - t_prev[k]) - (enthalpy(p, t1, s[k]) - e_prev[k]) * dz_dt).abs()
                 })
                 .sum::<f64>()
                 + match top {
@@ -232,15 +278,15 @@ pub fn conduct(
     // are held there and the excess goes to melting.
     let mut internal = 0.0;
     for k in 0..n {
-        let w = warmest(p, s[k]);
-        let delivered = cap[k] * dt * (iter_t[k] - t_old[k].min(w)) / dz; // J/m³
+        let w = warm[k];
+        let delivered = cap[k] * (iter_t[k] - t_prev[k]) / dz_dt; // J/m³
         if iter_t[k] > w {
-            let e_target = enthalpy(p, t_old[k].min(w), s[k]) + delivered;
+            let e_target = e_prev[k] + delivered;
             internal += (e_target - enthalpy(p, w, s[k])).max(0.0) * dz / dt;
             iter_t[k] = w;
         }
     }
-    t.copy_from_slice(&iter_t);
+    t.copy_from_slice(iter_t);
     let g_top = 2.0 * k_int[0] / dz;
     let g_bot = 2.0 * k_int[n - 1] / dz;
     let cond_top_down = g_top * (ts - t[0]);
