@@ -6,6 +6,9 @@
 
 pub mod coupling;
 pub mod driver;
+pub mod dynamics;
 pub mod output;
+pub mod pipeline;
 pub mod scene;
+pub mod sph;
 pub mod thermo;

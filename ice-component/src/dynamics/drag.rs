@@ -1,0 +1,40 @@
+//! External forces and the implicit update of velocity (eq. 14; PHYSICS.md §2):
+//! wind drag τ_a, water drag τ_w, Coriolis −f k×V and sea-surface tilt −g∇ξ.
+//!
+//! Per unit mass, with M = ρ_i N h: τ/M = ρ c |ΔV| ΔV/(ρ_i h). Water drag (linearised with
+//! |V_w − V| from the start of the step, as CICE does) and Coriolis are implicit — a 2×2 solve
+//! per particle — so neither limits the time step:
+//! [1 + dt c, −dt f; dt f, 1 + dt c] V' = V + dt (c V_w + a), c = ρ_w c_w |V_w − V|/(ρ_i h),
+//! where a is the wind, tilt and internal-stress acceleration.
+
+use super::forcing::Sample;
+use super::params::{DynParams, WindStress};
+
+/// New velocity of one particle after `dt` s.
+#[inline]
+pub fn implicit_velocity(
+    p: &DynParams,
+    vel: [f64; 2],
+    thickness: f64,
+    forcing: &Sample,
+    internal: [f64; 2],
+    dt: f64,
+) -> [f64; 2] {
+    let inv_mass = 1.0 / (p.rho_ice * thickness);
+    let wind_rel = match p.wind_stress {
+        WindStress::Absolute => forcing.wind,
+        WindStress::Relative => [forcing.wind[0] - vel[0], forcing.wind[1] - vel[1]],
+    };
+    let wind_speed = wind_rel[0].hypot(wind_rel[1]);
+    let ka = p.rho_air * p.c_air * wind_speed * inv_mass;
+    let ax = ka * wind_rel[0] - p.gravity * forcing.slope[0] + internal[0];
+    let ay = ka * wind_rel[1] - p.gravity * forcing.slope[1] + internal[1];
+    let dw = [forcing.current[0] - vel[0], forcing.current[1] - vel[1]];
+    let c = p.rho_water * p.c_water * dw[0].hypot(dw[1]) * inv_mass;
+    let r1 = vel[0] + dt * (c * forcing.current[0] + ax);
+    let r2 = vel[1] + dt * (c * forcing.current[1] + ay);
+    let d = 1.0 + dt * c;
+    let fdt = dt * p.coriolis;
+    let det = d * d + fdt * fdt;
+    [(d * r1 + fdt * r2) / det, (d * r2 - fdt * r1) / det]
+}

@@ -1,0 +1,84 @@
+//! Viscous-elastic-plastic rheology (PHYSICS.md §2; Ji, Yue & Yao 2002, Ji et al. 2005):
+//! Kelvin-Voigt visco-elastic behaviour before yield, Mohr-Coulomb yield with a compressive cap
+//! at the strength and a tension cut-off, radial return to the yield surface.
+//!
+//! Stresses are per unit ice thickness, Pa, tension positive; the vertically integrated stress
+//! is S = N h σ (N/m). Before yield
+//! σ_e ← σ_e + dt [2G ε̇' + K_b tr(ε̇) I + (W σ_e − σ_e W)] (Jaumann rate),
+//! σ_v = 2η ε̇' + ζ tr(ε̇) I, σ = σ_e + σ_v (ε̇' the 2-D deviator, W the spin).
+//! Yield, with p = (σ1 + σ2)/2 and R = (σ1 − σ2)/2: R ≤ −p sin φ + c cos φ, −σ_P ≤ p ≤ σ_T,
+//! where σ_P = P/h = P* exp(−C (1 − N)) and the cohesion c = σ_P (1 − sin φ)/(2 cos φ) makes
+//! the uniaxial compressive strength equal σ_P. The tension cut-off σ_T = `tensile_ratio` σ_P
+//! (sea ice has little tensile strength). A yielding state is returned radially: p is clamped
+//! into the range, R scaled down to the surface; the elastic memory then holds that state.
+
+use super::params::DynParams;
+
+/// Outcome of one stress update.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StressUpdate {
+    /// New elastic (memory) stress [σxx, σyy, σxy], Pa.
+    pub elastic: [f64; 3],
+    /// Total stress, Pa.
+    pub total: [f64; 3],
+    /// True if the state reached the yield surface.
+    pub yielded: bool,
+}
+
+/// Ratio of the tension cut-off to the compressive strength.
+pub const TENSILE_RATIO: f64 = 0.05;
+
+/// Updates the stress of one particle given its velocity gradient
+/// `grad` = [∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y] (1/s), concentration and step.
+pub fn update(
+    p: &DynParams,
+    elastic: [f64; 3],
+    grad: [f64; 4],
+    conc: f64,
+    dt: f64,
+) -> StressUpdate {
+    let [ux, uy, vx, vy] = grad;
+    let (exx, eyy, exy) = (ux, vy, 0.5 * (uy + vx));
+    let tr = exx + eyy;
+    let (dxx, dyy) = (exx - 0.5 * tr, eyy - 0.5 * tr);
+    let w = 0.5 * (uy - vx);
+    let [sxx, syy, sxy] = elastic;
+    let (g, k) = (p.shear_modulus, p.bulk_modulus);
+    let e = [
+        sxx + dt * (2.0 * g * dxx + k * tr + 2.0 * w * sxy),
+        syy + dt * (2.0 * g * dyy + k * tr - 2.0 * w * sxy),
+        sxy + dt * (2.0 * g * exy + w * (syy - sxx)),
+    ];
+    let (eta, zeta) = (p.shear_viscosity, p.bulk_viscosity);
+    let t = [
+        e[0] + 2.0 * eta * dxx + zeta * tr,
+        e[1] + 2.0 * eta * dyy + zeta * tr,
+        e[2] + 2.0 * eta * exy,
+    ];
+    let strength = p.strength_pa(conc);
+    let (sin_phi, cos_phi) = p.friction_angle_deg.to_radians().sin_cos();
+    let cohesion = strength * (1.0 - sin_phi) / (2.0 * cos_phi);
+    let p_mean = 0.5 * (t[0] + t[1]);
+    let half_diff = 0.5 * (t[0] - t[1]);
+    let radius = (half_diff * half_diff + t[2] * t[2]).sqrt();
+    let p_c = p_mean.clamp(-strength, TENSILE_RATIO * strength);
+    let r_max = (-p_c * sin_phi + cohesion * cos_phi).max(0.0);
+    if p_c == p_mean && radius <= r_max {
+        return StressUpdate {
+            elastic: e,
+            total: t,
+            yielded: false,
+        };
+    }
+    let scale = if radius > r_max { r_max / radius } else { 1.0 };
+    let total = [
+        p_c + scale * half_diff,
+        p_c - scale * half_diff,
+        scale * t[2],
+    ];
+    StressUpdate {
+        elastic: total,
+        total,
+        yielded: true,
+    }
+}

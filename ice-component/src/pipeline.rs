@@ -1,0 +1,343 @@
+//! One readable step of the dynamics, its stages in order (salva/rapier style):
+//!
+//! 1. neighbours — cell list and once-per-pair kernel values ([`crate::sph::neighbours`]);
+//! 2. density — M (eq. 15), N and h (eq. 16-17), smoothing length (eq. 7) ([`crate::sph::density`]);
+//! 3. time-step control — elastic, viscous and advective limits; sub-cycling
+//!    ([`crate::dynamics::timestep`]);
+//! 4. velocity gradient ([`crate::dynamics::momentum`]);
+//! 5. stress — VEP update with yield ([`crate::dynamics::rheology`]);
+//! 6. force — internal stress divergence ([`crate::dynamics::momentum`]);
+//! 7. integrate — wind, implicit water drag and Coriolis, tilt; positions; coasts and open
+//!    boundaries ([`crate::dynamics::drag`], [`crate::dynamics::boundary`]).
+//!
+//! NaN and infinities are caught after each sub-step and reported with the particle and the
+//! quantity (a chokepoint, as in salva); nothing here prints, reads files or stops the program.
+
+use rayon::prelude::*;
+
+use crate::dynamics::boundary::Domain;
+use crate::dynamics::drag::implicit_velocity;
+use crate::dynamics::forcing::DynForcing;
+use crate::dynamics::momentum::{internal_acceleration, velocity_gradient};
+use crate::dynamics::params::{DynParamError, DynParams};
+use crate::dynamics::rheology;
+use crate::dynamics::timestep::{Limits, limits};
+use crate::sph::density::{concentration_and_thickness, mass_density, smoothing_length};
+use crate::sph::{Kernel, PairList, Particles};
+
+/// Why a dynamics step failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DynError {
+    /// A parameter is out of range.
+    #[error(transparent)]
+    Param(#[from] DynParamError),
+    /// The step exceeds a stability limit and sub-cycling is off.
+    #[error(
+        "time step {dt} s exceeds the {limit} stability limit: the largest stable step is {max_dt:.3} s (turn sub-cycling on or use a shorter step)"
+    )]
+    TimeStep {
+        /// The binding limit.
+        limit: &'static str,
+        /// Requested step, s.
+        dt: f64,
+        /// Largest stable step, s.
+        max_dt: f64,
+    },
+    /// Sub-cycling would need more sub-steps than allowed.
+    #[error(
+        "time step {dt} s needs more than {max_substeps} sub-steps (the {limit} limit is {max_dt:.3e} s)"
+    )]
+    TooManySubsteps {
+        /// Requested step, s.
+        dt: f64,
+        /// The cap.
+        max_substeps: usize,
+        /// Binding limit.
+        limit: &'static str,
+        /// Its value, s.
+        max_dt: f64,
+    },
+    /// The step was not a finite positive number.
+    #[error("time step must be finite and > 0 s, got {0}")]
+    BadStep(f64),
+    /// No forcing at a particle's position.
+    #[error("no valid forcing at particle {particle} (x = {x:.1} m, y = {y:.1} m)")]
+    NoForcing {
+        /// Particle index.
+        particle: usize,
+        /// Position, m.
+        x: f64,
+        /// Position, m.
+        y: f64,
+    },
+    /// A particle quantity became NaN or infinite.
+    #[error("particle {particle}: {quantity} became {value} (sub-step {substep})")]
+    NonFinite {
+        /// Particle index.
+        particle: usize,
+        /// Which quantity.
+        quantity: &'static str,
+        /// Its value.
+        value: f64,
+        /// Sub-step of this step.
+        substep: usize,
+    },
+}
+
+/// What a step did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DynReport {
+    /// Sub-steps taken.
+    pub substeps: usize,
+    /// The limit that set the sub-step (empty if none bound).
+    pub governing_limit: &'static str,
+    /// Its value, s.
+    pub limit_s: f64,
+    /// Shortest water-drag time scale seen, s (drag is implicit; for information).
+    pub drag_time_scale_s: f64,
+    /// Mass that left through open boundaries, kg.
+    pub outflow_mass: f64,
+    /// Particles removed at open boundaries.
+    pub outflow_particles: usize,
+    /// Particle moves stopped or deflected at a coast.
+    pub coast_contacts: usize,
+    /// Particles on the yield surface after the last sub-step.
+    pub yielding: usize,
+    /// Unordered neighbour pairs summed over the sub-steps.
+    pub pair_steps: usize,
+}
+
+/// The dynamics of one run: parameters, kernel, domain and reusable work arrays.
+pub struct Dynamics {
+    /// Parameters.
+    pub params: DynParams,
+    /// Kernel.
+    pub kernel: Box<dyn Kernel>,
+    /// Coasts and open boundaries.
+    pub domain: Domain,
+    /// Neighbour pairs of the current sub-step.
+    pub pairs: PairList,
+    grad: Vec<[f64; 4]>,
+    pair_terms: Vec<[f64; 2]>,
+    acc: Vec<[f64; 2]>,
+}
+
+impl std::fmt::Debug for Dynamics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Dynamics")
+            .field("params", &self.params)
+            .field("domain", &self.domain)
+            .field("pairs", &self.pairs.len())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Dynamics {
+    /// Validates the parameters and builds the kernel.
+    pub fn new(params: DynParams, domain: Domain) -> Result<Dynamics, DynError> {
+        params.validate()?;
+        Ok(Dynamics {
+            kernel: params.kernel.build(),
+            params,
+            domain,
+            pairs: PairList::default(),
+            grad: Vec::new(),
+            pair_terms: Vec::new(),
+            acc: Vec::new(),
+        })
+    }
+
+    /// Advances the particles by `dt` s from time `t` s, sub-cycling as the limits require.
+    pub fn step(
+        &mut self,
+        p: &mut Particles,
+        forcing: &dyn DynForcing,
+        t: f64,
+        dt: f64,
+    ) -> Result<DynReport, DynError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(DynError::BadStep(dt));
+        }
+        let mut rep = DynReport {
+            drag_time_scale_s: f64::INFINITY,
+            ..DynReport::default()
+        };
+        let mut done = 0.0;
+        while done < dt {
+            let remaining = dt - done;
+            self.neighbours(p); // 1
+            self.density(p); // 2
+            let lim = self.limits(p); // 3
+            let (name, max_dt) = lim.governing();
+            let sub = if max_dt < remaining {
+                if !self.params.subcycle {
+                    return Err(DynError::TimeStep {
+                        limit: name,
+                        dt,
+                        max_dt,
+                    });
+                }
+                // Equal sub-steps over what is left.
+                remaining / (remaining / max_dt).ceil()
+            } else {
+                remaining
+            };
+            if rep.substeps >= self.params.max_substeps {
+                return Err(DynError::TooManySubsteps {
+                    dt,
+                    max_substeps: self.params.max_substeps,
+                    limit: name,
+                    max_dt,
+                });
+            }
+            if max_dt < remaining {
+                rep.governing_limit = name;
+                rep.limit_s = max_dt;
+            }
+            rep.pair_steps += self.pairs.len();
+            self.velocity_gradient(p); // 4
+            rep.yielding = self.stress(p, sub); // 5
+            self.force(p); // 6
+            self.integrate(p, forcing, t + done, sub, &mut rep)?; // 7
+            rep.substeps += 1;
+            check_finite(p, rep.substeps)?;
+            done = if sub == remaining { dt } else { done + sub };
+        }
+        Ok(rep)
+    }
+
+    /// Stage 1: neighbour pairs with their kernel values.
+    pub fn neighbours(&mut self, p: &Particles) {
+        self.pairs = PairList::build(&p.x, &p.y, &p.sml, self.kernel.as_ref());
+    }
+
+    /// Stage 2: mass density, concentration and thickness, smoothing length.
+    pub fn density(&mut self, p: &mut Particles) {
+        mass_density(p, &self.pairs, self.kernel.as_ref());
+        concentration_and_thickness(p, self.params.rho_ice, self.params.n_max);
+        smoothing_length(p, self.params.sml_ratio_max, self.params.sml_relaxation);
+    }
+
+    /// Stage 3: the time-step limits.
+    pub fn limits(&self, p: &Particles) -> Limits {
+        limits(&self.params, p, self.domain.mask.as_ref().map(|m| m.cell()))
+    }
+
+    /// Stage 4: velocity gradients.
+    pub fn velocity_gradient(&mut self, p: &Particles) {
+        velocity_gradient(p, &self.pairs, &mut self.grad);
+    }
+
+    /// Stage 5: stress update; returns the number of yielding particles.
+    pub fn stress(&mut self, p: &mut Particles, dt: f64) -> usize {
+        let params = &self.params;
+        let grad = &self.grad;
+        let conc = &p.conc;
+        p.elastic
+            .par_iter_mut()
+            .zip(p.stress.par_iter_mut())
+            .enumerate()
+            .map(|(k, (e, s))| {
+                let u = rheology::update(params, *e, grad[k], conc[k], dt);
+                *e = u.elastic;
+                *s = u.total;
+                usize::from(u.yielded)
+            })
+            .sum()
+    }
+
+    /// Stage 6: internal stress divergence.
+    pub fn force(&mut self, p: &Particles) {
+        internal_acceleration(p, &self.pairs, &mut self.pair_terms, &mut self.acc);
+    }
+
+    /// Stage 7: velocities (external forces, implicit drag and Coriolis), positions, coasts and
+    /// open boundaries.
+    pub fn integrate(
+        &mut self,
+        p: &mut Particles,
+        forcing: &dyn DynForcing,
+        t: f64,
+        dt: f64,
+        rep: &mut DynReport,
+    ) -> Result<(), DynError> {
+        let params = &self.params;
+        let domain = &self.domain;
+        let acc = &self.acc;
+        let thickness = &p.thickness;
+        let n = p.len();
+        // (contact, drag time scale, forcing missing) per particle.
+        let results: Vec<(bool, f64, bool)> = p
+            .x
+            .par_iter_mut()
+            .zip(p.y.par_iter_mut())
+            .zip(p.u.par_iter_mut().zip(p.v.par_iter_mut()))
+            .enumerate()
+            .map(|(k, ((x, y), (u, v)))| {
+                let Some(f) = forcing.sample(*x, *y, t) else {
+                    return (false, f64::INFINITY, true);
+                };
+                let vel = implicit_velocity(params, [*u, *v], thickness[k], &f, acc[k], dt);
+                let dw = (f.current[0] - vel[0]).hypot(f.current[1] - vel[1]);
+                let tau = params.rho_ice * thickness[k] / (params.rho_water * params.c_water * dw);
+                let mut pos = [*x, *y];
+                let mut vel = vel;
+                let contact = domain.advance(&mut pos, &mut vel, dt, params.coast_slip);
+                (*x, *y, *u, *v) = (pos[0], pos[1], vel[0], vel[1]);
+                (contact, tau, false)
+            })
+            .collect();
+        if let Some(k) = results.iter().position(|r| r.2) {
+            return Err(DynError::NoForcing {
+                particle: k,
+                x: p.x[k],
+                y: p.y[k],
+            });
+        }
+        rep.coast_contacts += results.iter().filter(|r| r.0).count();
+        rep.drag_time_scale_s = results
+            .iter()
+            .map(|r| r.1)
+            .fold(rep.drag_time_scale_s, f64::min);
+        let keep: Vec<bool> = (0..n).map(|k| domain.contains(p.x[k], p.y[k])).collect();
+        if keep.iter().any(|k| !k) {
+            rep.outflow_mass += (0..n).filter(|&k| !keep[k]).map(|k| p.mass[k]).sum::<f64>();
+            rep.outflow_particles += p.retain(&keep);
+        }
+        Ok(())
+    }
+}
+
+/// The chokepoint: every state quantity finite.
+fn check_finite(p: &Particles, substep: usize) -> Result<(), DynError> {
+    let fields: [(&'static str, &[f64]); 7] = [
+        ("x", &p.x),
+        ("y", &p.y),
+        ("u", &p.u),
+        ("v", &p.v),
+        ("thickness", &p.thickness),
+        ("concentration", &p.conc),
+        ("mass density", &p.dens),
+    ];
+    for (quantity, values) in fields {
+        if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+            return Err(DynError::NonFinite {
+                particle: k,
+                quantity,
+                value: values[k],
+                substep,
+            });
+        }
+    }
+    for (k, s) in p.stress.iter().enumerate() {
+        if let Some(c) = s.iter().find(|c| !c.is_finite()) {
+            return Err(DynError::NonFinite {
+                particle: k,
+                quantity: "stress",
+                value: *c,
+                substep,
+            });
+        }
+    }
+    Ok(())
+}

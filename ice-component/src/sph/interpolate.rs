@@ -1,0 +1,108 @@
+//! SPH interpolation of particle fields onto a regular grid (eq. 2 and 15), for output and the
+//! ice→ocean feedback:
+//!
+//! - ice mass per unit area M(r) = Σ_j m_j W(r − r_j, h_j) (eq. 15), kg/m²;
+//! - concentration N(r) = Σ_j (m_j/M_j) N_j W (eq. 2);
+//! - thickness and velocity as Shepard-normalised averages Σ (m_j/M_j) f_j W / Σ (m_j/M_j) W,
+//!   defined where the ice cover is (that sum ≥ `min_cover`), `None` elsewhere.
+
+use rayon::prelude::*;
+
+use super::kernel::Kernel;
+use super::neighbours::CellList;
+use super::particles::Particles;
+
+/// A regular grid in local metres: node (i, j) at (x0 + i dx, y0 + j dy), row-major from the south.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grid2 {
+    /// West node, m.
+    pub x0: f64,
+    /// South node, m.
+    pub y0: f64,
+    /// Spacing east, m.
+    pub dx: f64,
+    /// Spacing north, m.
+    pub dy: f64,
+    /// Nodes east.
+    pub nx: usize,
+    /// Nodes north.
+    pub ny: usize,
+}
+
+impl Grid2 {
+    /// Position of node (i, j).
+    pub fn node(&self, i: usize, j: usize) -> (f64, f64) {
+        (self.x0 + i as f64 * self.dx, self.y0 + j as f64 * self.dy)
+    }
+}
+
+/// Particle fields on a grid (row-major, index j·nx + i).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Gridded {
+    /// The grid.
+    pub grid: Grid2,
+    /// Ice mass per unit area, kg/m².
+    pub mass: Vec<f64>,
+    /// Concentration, 0-1.
+    pub conc: Vec<f64>,
+    /// Thickness, m.
+    pub thickness: Vec<Option<f64>>,
+    /// Velocity east, m/s.
+    pub u: Vec<Option<f64>>,
+    /// Velocity north, m/s.
+    pub v: Vec<Option<f64>>,
+}
+
+/// Projects the particles onto `grid`.
+pub fn project(p: &Particles, kernel: &dyn Kernel, grid: Grid2, min_cover: f64) -> Gridded {
+    let support = kernel.support();
+    let h_max = p.sml.iter().copied().fold(0.0, f64::max);
+    let cells = CellList::build(&p.x, &p.y, support * h_max);
+    let rows: Vec<Vec<[f64; 6]>> = (0..grid.ny)
+        .into_par_iter()
+        .map(|j| {
+            (0..grid.nx)
+                .map(|i| {
+                    let (gx, gy) = grid.node(i, j);
+                    let mut acc = [0.0; 6];
+                    if p.is_empty() {
+                        return acc;
+                    }
+                    cells.for_each_near(gx, gy, |k| {
+                        let (dx, dy) = (gx - p.x[k], gy - p.y[k]);
+                        let r2 = dx * dx + dy * dy;
+                        let reach = support * p.sml[k];
+                        if r2 < reach * reach {
+                            let w = kernel.value_and_factor(r2, p.sml[k]).0;
+                            let vol = p.mass[k] / p.dens[k] * w;
+                            acc[0] += p.mass[k] * w;
+                            acc[1] += vol * p.conc[k];
+                            acc[2] += vol;
+                            acc[3] += vol * p.thickness[k];
+                            acc[4] += vol * p.u[k];
+                            acc[5] += vol * p.v[k];
+                        }
+                    });
+                    acc
+                })
+                .collect()
+        })
+        .collect();
+    let mut g = Gridded {
+        grid,
+        mass: Vec::with_capacity(grid.nx * grid.ny),
+        conc: Vec::with_capacity(grid.nx * grid.ny),
+        thickness: Vec::with_capacity(grid.nx * grid.ny),
+        u: Vec::with_capacity(grid.nx * grid.ny),
+        v: Vec::with_capacity(grid.nx * grid.ny),
+    };
+    for a in rows.into_iter().flatten() {
+        g.mass.push(a[0]);
+        g.conc.push(a[1]);
+        let covered = a[2] >= min_cover;
+        g.thickness.push(covered.then(|| a[3] / a[2]));
+        g.u.push(covered.then(|| a[4] / a[2]));
+        g.v.push(covered.then(|| a[5] / a[2]));
+    }
+    g
+}

@@ -1,0 +1,245 @@
+//! Neighbour search: a cell list rebuilt every step and the list of unordered pairs within the
+//! kernel support, each pair stored once with its kernel value and gradient factor.
+//!
+//! Determinism: particles are binned by a stable counting sort, pairs are generated per particle
+//! in a fixed scan order (cells row by row, particles by index) in fixed-size chunks, and every
+//! per-particle sum visits its pairs in stored order — so the results are bit-identical for any
+//! number of threads.
+//!
+//! Pair (i, j) with i < j stores r_vec = r_i − r_j, W(r, h_ij) and F with ∇_i W = F r_vec, for the
+//! symmetrised smoothing length h_ij = (h_i + h_j)/2 (momentum-conserving: ∇_j W = −∇_i W).
+
+use rayon::prelude::*;
+
+use super::kernel::Kernel;
+
+/// Particles binned into square cells.
+#[derive(Clone, Debug)]
+pub struct CellList {
+    x0: f64,
+    y0: f64,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    /// `start[c]..start[c + 1]` indexes `items` for cell c (row-major, c = cy·nx + cx).
+    start: Vec<u32>,
+    /// Particle indices, ascending within a cell.
+    items: Vec<u32>,
+}
+
+impl CellList {
+    /// Bins the points (x, y) into cells at least `min_cell` wide (wider if the points are very
+    /// spread out, so the grid stays O(N) in size).
+    pub fn build(x: &[f64], y: &[f64], min_cell: f64) -> CellList {
+        let n = x.len();
+        let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for k in 0..n {
+            xmin = xmin.min(x[k]);
+            xmax = xmax.max(x[k]);
+            ymin = ymin.min(y[k]);
+            ymax = ymax.max(y[k]);
+        }
+        if n == 0 {
+            (xmin, xmax, ymin, ymax) = (0.0, 0.0, 0.0, 0.0);
+        }
+        let budget = (4 * n + 1024) as f64;
+        let mut cell = min_cell.max(f64::MIN_POSITIVE);
+        let cells_for =
+            |c: f64| ((xmax - xmin) / c + 1.0).floor() * ((ymax - ymin) / c + 1.0).floor();
+        if cells_for(cell) > budget {
+            cell = ((xmax - xmin) * (ymax - ymin) / budget).sqrt().max(cell);
+            while cells_for(cell) > budget {
+                cell *= 1.5;
+            }
+        }
+        let nx = ((xmax - xmin) / cell).floor() as usize + 1;
+        let ny = ((ymax - ymin) / cell).floor() as usize + 1;
+        let mut start = vec![0u32; nx * ny + 1];
+        let cell_of: Vec<u32> = (0..n)
+            .map(|k| {
+                let cx = (((x[k] - xmin) / cell) as usize).min(nx - 1);
+                let cy = (((y[k] - ymin) / cell) as usize).min(ny - 1);
+                (cy * nx + cx) as u32
+            })
+            .collect();
+        for &c in &cell_of {
+            start[c as usize + 1] += 1;
+        }
+        for c in 0..nx * ny {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut items = vec![0u32; n];
+        for (k, &c) in cell_of.iter().enumerate() {
+            items[fill[c as usize] as usize] = k as u32;
+            fill[c as usize] += 1;
+        }
+        CellList {
+            x0: xmin,
+            y0: ymin,
+            cell,
+            nx,
+            ny,
+            start,
+            items,
+        }
+    }
+
+    /// Calls `f(k)` for every particle in the 3×3 block of cells around (px, py), in a fixed
+    /// order (rows south to north, then by index). Points farther than one cell from the binned
+    /// area see nothing.
+    #[inline]
+    pub fn for_each_near(&self, px: f64, py: f64, mut f: impl FnMut(usize)) {
+        let fx = ((px - self.x0) / self.cell).floor();
+        let fy = ((py - self.y0) / self.cell).floor();
+        if !(fx >= -1.0 && fy >= -1.0 && fx <= self.nx as f64 && fy <= self.ny as f64) {
+            return;
+        }
+        let (cx, cy) = (fx as i64, fy as i64);
+        for yy in (cy - 1).max(0)..=(cy + 1).min(self.ny as i64 - 1) {
+            let row = yy as usize * self.nx;
+            let x_lo = (cx - 1).max(0) as usize;
+            let x_hi = (cx + 1).min(self.nx as i64 - 1);
+            if x_hi < x_lo as i64 {
+                continue;
+            }
+            let (a, b) = (
+                self.start[row + x_lo] as usize,
+                self.start[row + x_hi as usize + 1] as usize,
+            );
+            for &k in &self.items[a..b] {
+                f(k as usize);
+            }
+        }
+    }
+
+    /// Cell width, m.
+    pub fn cell(&self) -> f64 {
+        self.cell
+    }
+}
+
+/// One unordered pair within the kernel support.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pair {
+    /// Lower particle index.
+    pub i: u32,
+    /// Higher particle index.
+    pub j: u32,
+    /// r_i − r_j, m.
+    pub dx: f64,
+    /// r_i − r_j, m.
+    pub dy: f64,
+    /// W(|r_i − r_j|, h_ij), 1/m².
+    pub w: f64,
+    /// F with ∇_i W = F (dx, dy), 1/m⁴.
+    pub f: f64,
+}
+
+/// The pairs of a particle set, with per-particle indices into them.
+#[derive(Clone, Debug, Default)]
+pub struct PairList {
+    /// Pairs sorted by `i`.
+    pub pairs: Vec<Pair>,
+    /// `own[k]..own[k + 1]`: the pairs whose `i` is k.
+    own: Vec<u32>,
+    /// `rev_start[k]..rev_start[k + 1]` indexes `rev`: the pairs whose `j` is k, ascending.
+    rev_start: Vec<u32>,
+    rev: Vec<u32>,
+}
+
+/// Particles per parallel work item (fixed, so the work split does not depend on threads).
+const CHUNK: usize = 512;
+
+impl PairList {
+    /// Finds every pair closer than support·h_ij and evaluates the kernel once per pair.
+    pub fn build(x: &[f64], y: &[f64], sml: &[f64], kernel: &dyn Kernel) -> PairList {
+        let n = x.len();
+        let support = kernel.support();
+        let h_max = sml.iter().copied().fold(0.0, f64::max);
+        let cells = CellList::build(x, y, support * h_max);
+        let chunks: Vec<Vec<Pair>> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut out = Vec::with_capacity(CHUNK * 16);
+                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let (xi, yi, hi) = (x[i], y[i], sml[i]);
+                    cells.for_each_near(xi, yi, |j| {
+                        if j <= i {
+                            return;
+                        }
+                        let (dx, dy) = (xi - x[j], yi - y[j]);
+                        let r2 = dx * dx + dy * dy;
+                        let h = 0.5 * (hi + sml[j]);
+                        let reach = support * h;
+                        if r2 < reach * reach {
+                            let (w, f) = kernel.value_and_factor(r2, h);
+                            out.push(Pair {
+                                i: i as u32,
+                                j: j as u32,
+                                dx,
+                                dy,
+                                w,
+                                f,
+                            });
+                        }
+                    });
+                }
+                out
+            })
+            .collect();
+        let total: usize = chunks.iter().map(Vec::len).sum();
+        let mut pairs = Vec::with_capacity(total);
+        for c in chunks {
+            pairs.extend_from_slice(&c);
+        }
+        let mut own = vec![0u32; n + 1];
+        let mut rev_start = vec![0u32; n + 1];
+        for p in &pairs {
+            own[p.i as usize + 1] += 1;
+            rev_start[p.j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            own[k + 1] += own[k];
+            rev_start[k + 1] += rev_start[k];
+        }
+        let mut fill = rev_start.clone();
+        let mut rev = vec![0u32; pairs.len()];
+        for (q, p) in pairs.iter().enumerate() {
+            let s = &mut fill[p.j as usize];
+            rev[*s as usize] = q as u32;
+            *s += 1;
+        }
+        PairList {
+            pairs,
+            own,
+            rev_start,
+            rev,
+        }
+    }
+
+    /// Number of unordered pairs.
+    pub fn len(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// True when no two particles interact.
+    pub fn is_empty(&self) -> bool {
+        self.pairs.is_empty()
+    }
+
+    /// Calls `f(q, pair, other, sign)` for every pair q of particle `k` in a fixed order:
+    /// `other` is the partner, and `sign` is +1 when k is the pair's `i` (so ∇_k W = F (dx, dy))
+    /// and −1 when it is `j` (∇_k W = −F (dx, dy)).
+    #[inline]
+    pub fn for_each_of(&self, k: usize, mut f: impl FnMut(usize, &Pair, usize, f64)) {
+        let (a, b) = (self.own[k] as usize, self.own[k + 1] as usize);
+        for (q, p) in self.pairs[a..b].iter().enumerate() {
+            f(a + q, p, p.j as usize, 1.0);
+        }
+        for &q in &self.rev[self.rev_start[k] as usize..self.rev_start[k + 1] as usize] {
+            let p = &self.pairs[q as usize];
+            f(q as usize, p, p.i as usize, -1.0);
+        }
+    }
+}

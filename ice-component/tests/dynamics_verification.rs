@@ -1,0 +1,389 @@
+//! Verification of the SPH dynamics against analytic solutions and conservation laws
+//! (PHYSICS.md §4): free drift, rigid advection, conservation of mass and momentum, a 1-D
+//! pile-up against a wall, and bit-identical results on 1 and 2 threads.
+
+use ice_component::dynamics::boundary::{Domain, LandMask};
+use ice_component::dynamics::forcing::{Sample, Uniform};
+use ice_component::dynamics::momentum::internal_acceleration;
+use ice_component::dynamics::params::DynParams;
+use ice_component::pipeline::Dynamics;
+use ice_component::sph::Particles;
+use ice_component::sph::density::initialise;
+
+/// A square patch of nx × ny particles of spacing `d` m, thickness h, concentration n.
+fn patch(nx: usize, ny: usize, d: f64, h: f64, n: f64, p: &DynParams) -> Particles {
+    patch_sml(nx, ny, d, 1.0, h, n, p)
+}
+
+/// As [`patch`] with smoothing length `sml` · d.
+fn patch_sml(nx: usize, ny: usize, d: f64, sml: f64, h: f64, n: f64, p: &DynParams) -> Particles {
+    let mut parts =
+        Particles::seed_lattice(0.0, 0.0, nx, ny, d, sml, p.rho_ice, &|_, _| Some((h, n)));
+    initialise(&mut parts, p.kernel.build().as_ref());
+    parts
+}
+
+fn big_open_domain() -> Domain {
+    Domain::open(-1e9, 1e9, -1e9, 1e9)
+}
+
+/// Analytic free drift (PHYSICS.md §4): |u|² = [−B² + √(B⁴ + 4A²τ²)]/(2A²), A = ρ_w c_w,
+/// B = ρ_i h f, turned clockwise from the wind by atan(B/(A|u|)).
+fn free_drift(p: &DynParams, wind: f64, h: f64) -> (f64, f64) {
+    let tau = p.rho_air * p.c_air * wind * wind;
+    let a = p.rho_water * p.c_water;
+    let b = p.rho_ice * h * p.coriolis;
+    let u2 = (-b * b + (b.powi(4) + 4.0 * a * a * tau * tau).sqrt()) / (2.0 * a * a);
+    let u = u2.sqrt();
+    (u, (b / (a * u)).atan())
+}
+
+/// Free drift: a 6×6 patch under a steady uniform wind, no current, run 6 days with 600 s steps
+/// (≥ 20 drag time scales and 8 inertial periods, so the inertial oscillation has decayed below
+/// 1e-4): speed and turning angle within 1 % of the analytic values for winds 5-20 m/s and
+/// thicknesses 0.1-2 m. The discrete steady state of the implicit scheme is the analytic one,
+/// so the residual error measures only the decay of the transient.
+#[test]
+fn free_drift_matches_the_analytic_speed_and_turning_angle() {
+    let params = DynParams::default();
+    let mut worst: (f64, f64) = (0.0, 0.0);
+    for wind in [5.0, 10.0, 20.0] {
+        for h in [0.1, 0.5, 2.0] {
+            let mut parts = patch(6, 6, 2000.0, h, 0.9, &params);
+            let mut dynamics = Dynamics::new(params.clone(), big_open_domain()).unwrap();
+            // Wind from the south-west, toward the north-east.
+            let dir = 45f64.to_radians();
+            let f = Uniform(Sample {
+                wind: [wind * dir.sin(), wind * dir.cos()],
+                ..Sample::default()
+            });
+            let steps = 6 * 144;
+            for s in 0..steps {
+                dynamics
+                    .step(&mut parts, &f, s as f64 * 600.0, 600.0)
+                    .unwrap();
+            }
+            let (u_exact, angle_exact) = free_drift(&params, wind, h);
+            for k in 0..parts.len() {
+                let speed = parts.u[k].hypot(parts.v[k]);
+                // Bearing of the drift (clockwise from north) minus that of the wind.
+                let bearing = parts.u[k].atan2(parts.v[k]);
+                let turn = bearing - dir;
+                let e_speed = (speed / u_exact - 1.0).abs();
+                let e_angle = (turn / angle_exact - 1.0).abs();
+                worst = (worst.0.max(e_speed), worst.1.max(e_angle));
+                assert!(
+                    e_speed < 0.01,
+                    "wind {wind} h {h}: speed {speed} vs {u_exact} ({e_speed:.2e})"
+                );
+                assert!(
+                    e_angle < 0.01,
+                    "wind {wind} h {h}: turning {turn} vs {angle_exact} rad ({e_angle:.2e})"
+                );
+            }
+        }
+    }
+    eprintln!(
+        "free drift: worst relative error speed {:.2e}, angle {:.2e}",
+        worst.0, worst.1
+    );
+}
+
+/// Without Coriolis the free-drift speed is √(ρ_a c_a/(ρ_w c_w)) of the wind: 2.774 %.
+#[test]
+fn free_drift_without_coriolis_is_2_774_percent_of_the_wind() {
+    let params = DynParams {
+        coriolis: 0.0,
+        ..DynParams::default()
+    };
+    let mut parts = patch(3, 3, 2000.0, 0.3, 0.9, &params);
+    let mut dynamics = Dynamics::new(params.clone(), big_open_domain()).unwrap();
+    let f = Uniform(Sample {
+        wind: [10.0, 0.0],
+        ..Sample::default()
+    });
+    for s in 0..2000 {
+        dynamics
+            .step(&mut parts, &f, s as f64 * 300.0, 300.0)
+            .unwrap();
+    }
+    let ratio = parts.u[4] / 10.0;
+    assert!((ratio - 0.02774).abs() < 1e-5, "ratio {ratio}");
+    assert_eq!(parts.v[4], 0.0);
+}
+
+/// A uniform current with no wind carries a uniform ice field rigidly: every particle moves by
+/// the same displacement (to 1e-9 m after 24 h), no stress appears, thickness and concentration
+/// stay as they were (to 1e-12 relative: only round-off of r_i − r_j changes). The smoothing
+/// length is 1.1 Δ so that no lattice distance sits on the 3h cut of the Gaussian (at h = Δ the
+/// neighbours at exactly 3Δ flip in and out with round-off and move M by ~1e-7).
+#[test]
+fn uniform_current_advects_the_ice_rigidly() {
+    let params = DynParams::default();
+    let mut parts = patch_sml(12, 12, 2000.0, 1.1, 0.3, 0.95, &params);
+    let x0 = parts.x.clone();
+    let y0 = parts.y.clone();
+    let h0 = parts.thickness.clone();
+    let n0 = {
+        let mut d = Dynamics::new(params.clone(), big_open_domain()).unwrap();
+        d.neighbours(&parts);
+        let mut p2 = parts.clone();
+        d.density(&mut p2);
+        p2.conc
+    };
+    let mut dynamics = Dynamics::new(params.clone(), big_open_domain()).unwrap();
+    let f = Uniform(Sample {
+        current: [0.4, -0.3],
+        ..Sample::default()
+    });
+    for s in 0..144 {
+        dynamics
+            .step(&mut parts, &f, s as f64 * 600.0, 600.0)
+            .unwrap();
+    }
+    let (dx0, dy0) = (parts.x[0] - x0[0], parts.y[0] - y0[0]);
+    assert!(dx0 > 20_000.0, "moved {dx0} m");
+    for k in 0..parts.len() {
+        assert!(((parts.x[k] - x0[k]) - dx0).abs() < 1e-9);
+        assert!(((parts.y[k] - y0[k]) - dy0).abs() < 1e-9);
+        assert!(
+            parts.stress[k].iter().all(|s| s.abs() < 1e-9),
+            "{:?}",
+            parts.stress[k]
+        );
+        assert!((parts.thickness[k] / h0[k] - 1.0).abs() < 1e-12);
+        assert!(
+            (parts.conc[k] / n0[k] - 1.0).abs() < 1e-12,
+            "particle {k}: N {} vs {}, h {} sml {} vs {}",
+            parts.conc[k],
+            n0[k],
+            parts.thickness[k],
+            parts.sml[k],
+            parts.sml0[k]
+        );
+    }
+}
+
+/// Deterministic pseudo-random numbers in [0, 1) (a 64-bit LCG), for perturbed lattices.
+fn lcg(state: &mut u64) -> f64 {
+    *state = state
+        .wrapping_mul(6_364_136_223_846_793_005)
+        .wrapping_add(1_442_695_040_888_963_407);
+    (*state >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// A perturbed patch with random velocities, thicknesses and stresses: the internal forces sum
+/// to zero to round-off (|Σ m a| ≤ 1e-13 Σ |m a|), because each pair's force is computed once
+/// and applied with opposite signs.
+#[test]
+fn internal_forces_sum_to_zero() {
+    let params = DynParams::default();
+    let mut parts = patch(20, 20, 1000.0, 0.3, 0.9, &params);
+    let mut rng = 7u64;
+    for k in 0..parts.len() {
+        parts.x[k] += 300.0 * (lcg(&mut rng) - 0.5);
+        parts.y[k] += 300.0 * (lcg(&mut rng) - 0.5);
+        parts.u[k] = 0.3 * (lcg(&mut rng) - 0.5);
+        parts.v[k] = 0.3 * (lcg(&mut rng) - 0.5);
+        parts.thickness[k] = 0.1 + 0.5 * lcg(&mut rng);
+    }
+    let mut d = Dynamics::new(params.clone(), big_open_domain()).unwrap();
+    d.neighbours(&parts);
+    d.density(&mut parts);
+    d.velocity_gradient(&parts);
+    let yielding = d.stress(&mut parts, 600.0);
+    assert!(
+        parts.stress.iter().any(|s| s[0].abs() > 1.0),
+        "stresses are not trivial"
+    );
+    let mut terms = Vec::new();
+    let mut acc = Vec::new();
+    internal_acceleration(&parts, &d.pairs, &mut terms, &mut acc);
+    let (mut sx, mut sy, mut scale) = (0.0, 0.0, 0.0);
+    for (m, a) in parts.mass.iter().zip(&acc) {
+        sx += m * a[0];
+        sy += m * a[1];
+        scale += m * a[0].hypot(a[1]);
+    }
+    eprintln!("Σ m a = ({sx:e}, {sy:e}) N against Σ|m a| = {scale:e} N; {yielding} yielding");
+    assert!(scale > 0.0);
+    assert!(sx.abs().max(sy.abs()) <= 1e-13 * scale);
+}
+
+/// Mass is conserved to round-off, minus what leaves through the open boundary: a patch blown
+/// across the domain's east edge.
+#[test]
+fn mass_is_conserved_minus_outflow() {
+    let params = DynParams::default();
+    let mut parts = patch(15, 15, 1000.0, 0.3, 0.9, &params);
+    let m0 = parts.total_mass();
+    let mut d = Dynamics::new(params.clone(), Domain::open(-5e3, 20e3, -5e3, 20e3)).unwrap();
+    let f = Uniform(Sample {
+        wind: [20.0, 0.0],
+        current: [0.3, 0.0],
+        ..Sample::default()
+    });
+    let mut outflow = 0.0;
+    let mut removed = 0;
+    for s in 0..24 {
+        let r = d.step(&mut parts, &f, s as f64 * 600.0, 600.0).unwrap();
+        outflow += r.outflow_mass;
+        removed += r.outflow_particles;
+    }
+    assert!(
+        removed > 0 && !parts.is_empty(),
+        "{removed} removed, {} left",
+        parts.len()
+    );
+    let residual = (parts.total_mass() + outflow - m0) / m0;
+    eprintln!("mass residual {residual:e} with {removed} particles out");
+    assert!(residual.abs() < 1e-14);
+}
+
+/// 1-D pile-up: ice 0.1 m thick, concentration 0.9, in a channel 40 km long with land east
+/// of x = 40 km, free-slip walls along the channel (periodic-like: land rows north and south),
+/// a steady 15 m/s onshore wind, 4 days. Checks: mass conserved to round-off, no particle ever
+/// in land, the ice near the wall thickens, the profile is steady (the maximum thickness
+/// changes by < 2 % over the last 12 h) and bounded by the strength: the compressive mean
+/// stress never exceeds σ_P = P* exp(−C(1−N)) (the yield cap), and the wall thickness is at
+/// least what the strength needs to hold the wind stress over the fetch L (the compacted ice's
+/// extent),
+/// h_wall ≥ τ_a L / (N σ_max) with σ_max = σ_P (1 + sin φ) + c cos φ the largest |σ_xx| the
+/// yield surface allows.
+#[test]
+fn pile_up_against_a_wall_is_conservative_bounded_and_steady() {
+    let params = DynParams {
+        coast_slip: 1.0,
+        ..DynParams::default()
+    };
+    let d = 1000.0;
+    let (nx, ny) = (36usize, 10usize);
+    // Mask cells of 1 km: land from x = 40 km and on the rows below y = 0 and above y = 10 km.
+    let (mnx, mny) = (44usize, 14usize);
+    let x_west = -2.0 * d - 0.5 * d;
+    let y_south = -2.0 * d - 0.5 * d;
+    let mut land = vec![false; mnx * mny];
+    for j in 0..mny {
+        for i in 0..mnx {
+            let xc = x_west + (i as f64 + 0.5) * d;
+            let yc = y_south + (j as f64 + 0.5) * d;
+            land[j * mnx + i] = xc > 39_500.0 || !(-1000.0..=10_000.0).contains(&yc);
+        }
+    }
+    let mask = LandMask {
+        x_west,
+        y_south,
+        dx: d,
+        dy: d,
+        nx: mnx,
+        ny: mny,
+        land,
+    };
+    let domain = Domain::of_mask(mask);
+    let mut parts = Particles::seed_lattice(0.0, 0.0, nx, ny, d, 1.0, params.rho_ice, &|_, _| {
+        Some((0.1, 0.9))
+    });
+    initialise(&mut parts, params.kernel.build().as_ref());
+    let m0 = parts.total_mass();
+    let mut dynamics = Dynamics::new(params.clone(), domain.clone()).unwrap();
+    let wind = 15.0;
+    let f = Uniform(Sample {
+        wind: [wind, 0.0],
+        ..Sample::default()
+    });
+    let dt = 300.0;
+    let steps = 4 * 288;
+    let mut h_max_history = Vec::new();
+    for s in 0..steps {
+        let r = dynamics.step(&mut parts, &f, s as f64 * dt, dt).unwrap();
+        assert_eq!(r.outflow_particles, 0);
+        for k in 0..parts.len() {
+            assert!(
+                !domain.is_land(parts.x[k], parts.y[k]),
+                "particle {k} on land"
+            );
+        }
+        let sp = params.p_star;
+        for k in 0..parts.len() {
+            let p_mean = 0.5 * (parts.stress[k][0] + parts.stress[k][1]);
+            let cap = sp * (-params.c_strength * (1.0 - parts.conc[k])).exp();
+            assert!(-p_mean <= cap * (1.0 + 1e-12), "compression above strength");
+        }
+        h_max_history.push(parts.thickness.iter().copied().fold(0.0, f64::max));
+    }
+    assert!((parts.total_mass() / m0 - 1.0).abs() < 1e-14);
+    let h_wall = h_max_history[steps - 1];
+    let h_before = h_max_history[steps - 1 - 144];
+    eprintln!("pile-up: h_max {h_wall:.3} m (12 h earlier {h_before:.3} m)");
+    assert!(h_wall > 0.12, "no thickening: {h_wall}");
+    assert!((h_wall / h_before - 1.0).abs() < 0.02, "not steady");
+    let tau = params.rho_air * params.c_air * wind * wind;
+    let (sin_phi, cos_phi) = params.friction_angle_deg.to_radians().sin_cos();
+    let sigma_p = params.p_star;
+    let cohesion = sigma_p * (1.0 - sin_phi) / (2.0 * cos_phi);
+    let sigma_max = sigma_p * (1.0 + sin_phi) + cohesion * cos_phi;
+    // The fetch is the ice's extent along the channel once it has compacted.
+    let x_lo = parts.x.iter().copied().fold(f64::MAX, f64::min);
+    let x_hi = parts.x.iter().copied().fold(f64::MIN, f64::max);
+    let fetch = x_hi - x_lo + d;
+    let mut profile = vec![(0.0, 0usize); 40];
+    for k in 0..parts.len() {
+        let b = ((parts.x[k] / 1000.0).floor().max(0.0) as usize).min(39);
+        profile[b].0 += parts.thickness[k];
+        profile[b].1 += 1;
+    }
+    let prof: Vec<String> = profile
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.1 > 0)
+        .map(|(b, p)| format!("{b}:{:.3}", p.0 / p.1 as f64))
+        .collect();
+    eprintln!(
+        "pile-up: fetch {fetch:.0} m; mean thickness per km: {}",
+        prof.join(" ")
+    );
+    let h_needed = tau * fetch / sigma_max;
+    eprintln!("pile-up: strength needs h_wall ≥ {h_needed:.3} m");
+    assert!(h_wall >= h_needed, "{h_wall} < {h_needed}");
+}
+
+/// The same run on 1 and on 2 threads gives bit-identical particles (a compressing patch with
+/// active stresses, coasts and a tide).
+#[test]
+fn one_and_two_threads_give_identical_bits() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let params = DynParams::default();
+            let mut parts = patch(40, 30, 1000.0, 0.2, 0.95, &params);
+            let mut rng = 3u64;
+            for k in 0..parts.len() {
+                parts.u[k] = 0.2 * (lcg(&mut rng) - 0.5);
+                parts.v[k] = 0.2 * (lcg(&mut rng) - 0.5);
+            }
+            let mut d = Dynamics::new(params, Domain::open(-5e3, 36e3, -5e3, 34e3)).unwrap();
+            let f = Uniform(Sample {
+                wind: [12.0, -4.0],
+                current: [0.1, 0.05],
+                slope: [1e-7, 0.0],
+            });
+            for s in 0..48 {
+                d.step(&mut parts, &f, s as f64 * 600.0, 600.0).unwrap();
+            }
+            parts
+        })
+    };
+    let (a, b) = (run(1), run(2));
+    assert!(a.stress.iter().any(|s| s[0] != 0.0));
+    assert_eq!(a.len(), b.len());
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a.x), bits(&b.x));
+    assert_eq!(bits(&a.y), bits(&b.y));
+    assert_eq!(bits(&a.u), bits(&b.u));
+    assert_eq!(bits(&a.v), bits(&b.v));
+    assert_eq!(bits(&a.thickness), bits(&b.thickness));
+    assert_eq!(a.stress, b.stress);
+}
