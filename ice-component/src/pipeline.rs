@@ -17,7 +17,7 @@ use rayon::prelude::*;
 
 use crate::dynamics::boundary::Domain;
 use crate::dynamics::drag::implicit_velocity;
-use crate::dynamics::forcing::DynForcing;
+use crate::dynamics::forcing::{DynForcing, Sample};
 use crate::dynamics::momentum::{internal_acceleration, velocity_gradient};
 use crate::dynamics::params::{DynParamError, DynParams};
 use crate::dynamics::rheology;
@@ -69,6 +69,16 @@ pub enum DynError {
         x: f64,
         /// Position, m.
         y: f64,
+    },
+    /// The forcing at a particle is NaN or infinite.
+    #[error("forcing at particle {particle}: {field} is {value}")]
+    BadForcing {
+        /// Particle index.
+        particle: usize,
+        /// Which field.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
     },
     /// A particle quantity became NaN or infinite.
     #[error("particle {particle}: {quantity} became {value} (sub-step {substep})")]
@@ -198,9 +208,8 @@ impl Dynamics {
             self.velocity_gradient(p); // 4
             rep.yielding = self.stress(p, sub); // 5
             self.force(p); // 6
-            self.integrate(p, forcing, t + done, sub, &mut rep)?; // 7
             rep.substeps += 1;
-            check_finite(p, rep.substeps)?;
+            self.integrate(p, forcing, t + done, sub, &mut rep)?; // 7
             done = if sub == remaining { dt } else { done + sub };
         }
         Ok(rep)
@@ -252,7 +261,8 @@ impl Dynamics {
     }
 
     /// Stage 7: velocities (external forces, implicit drag and Coriolis), positions, coasts and
-    /// open boundaries.
+    /// open boundaries. The forcing is sampled and checked for every particle before anything
+    /// moves; the state is checked for NaN before particles are counted as outflow.
     pub fn integrate(
         &mut self,
         p: &mut Particles,
@@ -261,44 +271,61 @@ impl Dynamics {
         dt: f64,
         rep: &mut DynReport,
     ) -> Result<(), DynError> {
+        let samples: Vec<Option<Sample>> =
+            p.x.par_iter()
+                .zip(p.y.par_iter())
+                .map(|(&x, &y)| forcing.sample(x, y, t))
+                .collect();
+        for (k, s) in samples.iter().enumerate() {
+            let Some(s) = s else {
+                return Err(DynError::NoForcing {
+                    particle: k,
+                    x: p.x[k],
+                    y: p.y[k],
+                });
+            };
+            let fields = [
+                ("wind", s.wind),
+                ("current", s.current),
+                ("sea-surface slope", s.slope),
+            ];
+            if let Some((field, v)) = fields.iter().find(|f| !f.1.iter().all(|c| c.is_finite())) {
+                return Err(DynError::BadForcing {
+                    particle: k,
+                    field,
+                    value: if v[0].is_finite() { v[1] } else { v[0] },
+                });
+            }
+        }
         let params = &self.params;
         let domain = &self.domain;
         let acc = &self.acc;
         let thickness = &p.thickness;
-        let n = p.len();
-        // (contact, drag time scale, forcing missing) per particle.
-        let results: Vec<(bool, f64, bool)> = p
+        // (coast contact, drag time scale) per particle.
+        let results: Vec<(bool, f64)> = p
             .x
             .par_iter_mut()
             .zip(p.y.par_iter_mut())
             .zip(p.u.par_iter_mut().zip(p.v.par_iter_mut()))
             .enumerate()
             .map(|(k, ((x, y), (u, v)))| {
-                let Some(f) = forcing.sample(*x, *y, t) else {
-                    return (false, f64::INFINITY, true);
-                };
-                let vel = implicit_velocity(params, [*u, *v], thickness[k], &f, acc[k], dt);
+                let f = samples[k].as_ref().expect("checked above");
+                let mut vel = implicit_velocity(params, [*u, *v], thickness[k], f, acc[k], dt);
                 let dw = (f.current[0] - vel[0]).hypot(f.current[1] - vel[1]);
                 let tau = params.rho_ice * thickness[k] / (params.rho_water * params.c_water * dw);
                 let mut pos = [*x, *y];
-                let mut vel = vel;
                 let contact = domain.advance(&mut pos, &mut vel, dt, params.coast_slip);
                 (*x, *y, *u, *v) = (pos[0], pos[1], vel[0], vel[1]);
-                (contact, tau, false)
+                (contact, tau)
             })
             .collect();
-        if let Some(k) = results.iter().position(|r| r.2) {
-            return Err(DynError::NoForcing {
-                particle: k,
-                x: p.x[k],
-                y: p.y[k],
-            });
-        }
+        check_finite(p, rep.substeps)?;
         rep.coast_contacts += results.iter().filter(|r| r.0).count();
         rep.drag_time_scale_s = results
             .iter()
             .map(|r| r.1)
             .fold(rep.drag_time_scale_s, f64::min);
+        let n = p.len();
         let keep: Vec<bool> = (0..n).map(|k| domain.contains(p.x[k], p.y[k])).collect();
         if keep.iter().any(|k| !k) {
             rep.outflow_mass += (0..n).filter(|&k| !keep[k]).map(|k| p.mass[k]).sum::<f64>();
