@@ -15,8 +15,11 @@ use forcing_mock::driver::{ForcingPlan, run_forcing};
 use forcing_mock::ocean::{OceanParams, ocean_fields};
 use ice_component::coupling::ice_loop::run_ice_loop;
 use ice_component::driver::column::run_column;
+use ice_component::driver::dynamics::run_dynamics;
 use ice_component::output::csv::write_column_csv;
 use ice_component::scene::column::{ColumnForcingSeries, load_column_scene};
+use ice_component::scene::dynamics::{DynScene, load_dynamics_scene};
+use ice_component::scene::scene_kind;
 use ice_component::scene::time::format_utc;
 use interfaces::transport::{self, TransportConfig, zenoh::ZenohConfig};
 use interfaces::{Backend, ComponentName, Direction, RunId, testkit};
@@ -129,14 +132,20 @@ fn main() -> Result<()> {
             scene: Some(scene),
             out,
             ..
-        } => run_column_scene(&scene, out),
+        } => match scene_kind(&scene)?.as_str() {
+            "dynamics" => run_dynamics_scene(&scene, out),
+            _ => run_column_scene(&scene, out),
+        },
         Cmd::Run {
             scene: None,
             bus,
             plan,
             ..
         } => supervise(&bus, &plan),
-        Cmd::Check { scene } => check_scene(&scene),
+        Cmd::Check { scene } => match scene_kind(&scene)?.as_str() {
+            "dynamics" => check_dynamics_scene(&scene),
+            _ => check_scene(&scene),
+        },
         Cmd::Ice { bus } => {
             let run = bus.run();
             let mut t = bus.open(&run, ComponentName::ice())?;
@@ -350,6 +359,83 @@ fn check_scene(path: &Path) -> Result<()> {
     println!(
         "  needs: 10 m wind, air temperature, specific humidity, cloud ({forcing}); shortwave and longwave from the parameterisations unless given; ocean heat flux {} W/m² unless given",
         scene.params.ocean_heat_flux
+    );
+    Ok(())
+}
+
+fn describe_dynamics(scene: &DynScene) {
+    let [w, e, s, n] = scene.bounds_deg;
+    println!(
+        "  domain: {w:.4}-{e:.4} E, {s:.4}-{n:.4} N ({:.0} x {:.0} km), coasts from the mask, open boundaries at the box edge",
+        (scene.domain.x_max - scene.domain.x_min) / 1000.0,
+        (scene.domain.y_max - scene.domain.y_min) / 1000.0
+    );
+    println!(
+        "  ice: {} particles at {} m spacing; {:?} kernel",
+        scene.particles.len(),
+        scene.spacing_m,
+        scene.params.kernel
+    );
+    println!(
+        "  time: {} for {} h, dt {} s (sub-cycled to the stability limits{}), snapshots every {} s on a {} x {} grid of {} m",
+        format_utc(scene.start_s),
+        scene.duration_s / 3600.0,
+        scene.dt_s,
+        if scene.params.subcycle {
+            ""
+        } else {
+            ": off, a step beyond them is an error"
+        },
+        scene.output_interval_s,
+        scene.grid.nx,
+        scene.grid.ny,
+        scene.grid.dx
+    );
+    let f = &scene.forcing;
+    println!(
+        "  needs: 10 m wind ({:.1}, {:.1}) m/s; surface current (tide {} m/s toward {}°, period {} s); sea-surface slope ({:e}, {:e}); no radiation, no thermodynamics",
+        f.wind[0], f.wind[1], f.amplitude, f.direction_deg, f.period_s, f.slope[0], f.slope[1]
+    );
+}
+
+fn check_dynamics_scene(path: &Path) -> Result<()> {
+    let scene = load_dynamics_scene(path)?;
+    println!("{}: {} (dynamics scene)", path.display(), scene.name);
+    describe_dynamics(&scene);
+    Ok(())
+}
+
+fn run_dynamics_scene(path: &Path, out: Option<PathBuf>) -> Result<()> {
+    let scene = load_dynamics_scene(path)?;
+    let out = out.unwrap_or_else(|| default_out(path));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    eprintln!("seaice run: {} — SPH dynamics only", scene.name);
+    describe_dynamics(&scene);
+    let t0 = Instant::now();
+    let run = run_dynamics(&scene)?;
+    let last = &run.snapshots[run.snapshots.len() - 1];
+    println!(
+        "dynamics: {} steps ({} sub-steps) in {:.2} s; {} → {} particles; mass {:.6e} kg → {:.6e} kg + {:.6e} kg outflow; max thickness {:.3} m, max speed {:.3} m/s; {} coast contacts",
+        run.steps,
+        run.substeps,
+        t0.elapsed().as_secs_f64(),
+        scene.particles.len(),
+        run.particles.len(),
+        run.initial_mass,
+        last.mass,
+        last.outflow,
+        last.max_thickness,
+        last.max_speed,
+        run.coast_contacts
+    );
+    let nc = out.join("dynamics.nc");
+    ice_component::output::dynamics_netcdf::write_dynamics_netcdf(&nc, &scene, &run)?;
+    let png = ice_component::output::dynamics_figure::write_dynamics_figure(&out, &scene, &run)?;
+    println!(
+        "wrote {} ({} snapshots) and {}",
+        nc.display(),
+        run.snapshots.len(),
+        png.display()
     );
     Ok(())
 }

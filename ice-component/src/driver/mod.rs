@@ -2,3 +2,4 @@
 //! No I/O here either; the binary writes the results.
 
 pub mod column;
+pub mod dynamics;

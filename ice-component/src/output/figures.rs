@@ -21,7 +21,7 @@ pub struct FigureError {
 
 static FONT: Once = Once::new();
 
-fn register_font() {
+pub(crate) fn register_font() {
     FONT.call_once(|| {
         // The bundled file is a valid TrueType font; a failure would only lose the labels.
         let _ = plotters::style::register_font(

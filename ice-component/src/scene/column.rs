@@ -4,8 +4,8 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use super::SceneError;
 use super::time::parse_utc;
+use super::{Ctx, SceneError};
 use crate::thermo::column::ColumnForcing;
 use crate::thermo::params::{
     Albedo, LatentHeat, Longwave, Salinity, SurfaceTemperature, ThermoParams,
@@ -233,28 +233,6 @@ impl ColumnScene {
     }
 }
 
-struct Ctx<'a> {
-    path: &'a Path,
-}
-
-impl Ctx<'_> {
-    fn field(&self, field: &str, value: impl std::fmt::Display, allowed: &str) -> SceneError {
-        SceneError::Field {
-            path: self.path.to_path_buf(),
-            field: field.to_owned(),
-            value: value.to_string(),
-            allowed: allowed.to_owned(),
-        }
-    }
-    fn range(&self, field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, SceneError> {
-        if v.is_finite() && (lo..=hi).contains(&v) {
-            Ok(v)
-        } else {
-            Err(self.field(field, v, &format!("must lie in [{lo}, {hi}] {unit}")))
-        }
-    }
-}
-
 /// Reads and validates a column scene file (the forcing CSV path is relative to the scene).
 pub fn load_column_scene(path: &Path) -> Result<ColumnScene, SceneError> {
     let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
@@ -275,7 +253,7 @@ pub fn parse_column_scene(text: &str, path: &Path) -> Result<ColumnScene, SceneE
         return Err(c.field(
             "scene.kind",
             &raw.scene.kind,
-            "this scene type is \"column\" (dynamics scenes come later)",
+            "this reader takes \"column\" scenes (\"dynamics\" scenes have their own)",
         ));
     }
     let start_s =

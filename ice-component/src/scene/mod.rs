@@ -6,6 +6,8 @@
 //! physics works in °C internally.
 
 pub mod column;
+pub mod dynamics;
+pub mod grid_file;
 pub mod time;
 
 use std::path::PathBuf;
@@ -51,4 +53,73 @@ pub enum SceneError {
         /// What is wrong (column, value, allowed range).
         message: String,
     },
+}
+
+/// Names the scene file in errors about its fields.
+pub(crate) struct Ctx<'a> {
+    pub(crate) path: &'a std::path::Path,
+}
+
+impl Ctx<'_> {
+    pub(crate) fn field(
+        &self,
+        field: &str,
+        value: impl std::fmt::Display,
+        allowed: &str,
+    ) -> SceneError {
+        SceneError::Field {
+            path: self.path.to_path_buf(),
+            field: field.to_owned(),
+            value: value.to_string(),
+            allowed: allowed.to_owned(),
+        }
+    }
+
+    pub(crate) fn range(
+        &self,
+        field: &str,
+        v: f64,
+        lo: f64,
+        hi: f64,
+        unit: &str,
+    ) -> Result<f64, SceneError> {
+        if v.is_finite() && (lo..=hi).contains(&v) {
+            Ok(v)
+        } else {
+            Err(self.field(field, v, &format!("must lie in [{lo}, {hi}] {unit}")))
+        }
+    }
+}
+
+/// The `[scene] kind` of a scene file ("column" or "dynamics"), read before the whole scene is
+/// parsed so the binary knows which reader to use.
+pub fn scene_kind(path: &std::path::Path) -> Result<String, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let value: toml::Table = toml::from_str(&text).map_err(|e| SceneError::Toml {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let kind = value
+        .get("scene")
+        .and_then(|s| s.get("kind"))
+        .and_then(|k| k.as_str());
+    match kind {
+        Some(k @ ("column" | "dynamics")) => Ok(k.to_owned()),
+        Some(k) => Err(SceneError::Field {
+            path: path.to_path_buf(),
+            field: "scene.kind".to_owned(),
+            value: k.to_owned(),
+            allowed: "must be \"column\" or \"dynamics\"".to_owned(),
+        }),
+        None => Err(SceneError::Field {
+            path: path.to_path_buf(),
+            field: "scene.kind".to_owned(),
+            value: "(missing)".to_owned(),
+            allowed: "a [scene] table with kind = \"column\" or \"dynamics\" is required"
+                .to_owned(),
+        }),
+    }
 }

@@ -1,0 +1,173 @@
+//! PNG of a dynamics run: ice thickness (colour) with velocity vectors and the coastline, at the
+//! first and last snapshot side by side. Axes in km on the scene's local plane.
+
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use super::figures::{FigureError, register_font};
+use crate::driver::dynamics::{DynRun, Snapshot};
+use crate::scene::dynamics::DynScene;
+
+/// Colour of a thickness (m) on a white-to-blue-to-purple ramp, saturating at `h_max`.
+fn colour(h: f64, h_max: f64) -> RGBColor {
+    let t = (h / h_max).clamp(0.0, 1.0);
+    let lerp = |a: f64, b: f64, s: f64| (a + (b - a) * s) as u8;
+    if t < 0.5 {
+        let s = t / 0.5;
+        RGBColor(
+            lerp(235.0, 70.0, s),
+            lerp(245.0, 140.0, s),
+            lerp(255.0, 220.0, s),
+        )
+    } else {
+        let s = (t - 0.5) / 0.5;
+        RGBColor(
+            lerp(70.0, 90.0, s),
+            lerp(140.0, 20.0, s),
+            lerp(220.0, 130.0, s),
+        )
+    }
+}
+
+fn panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    scene: &DynScene,
+    snap: &Snapshot,
+    h_max: f64,
+    v_scale: f64,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let d = &scene.domain;
+    let km = |m: f64| m / 1000.0;
+    let title = format!(
+        "{}  ({} particles)",
+        crate::scene::time::format_utc(snap.time_s),
+        snap.particles
+    );
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(km(d.x_min)..km(d.x_max), km(d.y_min)..km(d.y_max))
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x (km east)")
+        .y_desc("y (km north)")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let g = &snap.gridded.grid;
+    let (hx, hy) = (0.5 * g.dx, 0.5 * g.dy);
+    let cells = (0..g.ny).flat_map(|j| (0..g.nx).map(move |i| (i, j)));
+    chart
+        .draw_series(cells.filter_map(|(i, j)| {
+            let k = j * g.nx + i;
+            let h = snap.gridded.thickness[k]?;
+            let (x, y) = g.node(i, j);
+            Some(Rectangle::new(
+                [(km(x - hx), km(y - hy)), (km(x + hx), km(y + hy))],
+                colour(h, h_max).filled(),
+            ))
+        }))
+        .map_err(|e| e.to_string())?;
+    // Land cells of the mask, grey.
+    if let Some(m) = &d.mask {
+        let land = (0..m.ny).flat_map(|j| (0..m.nx).map(move |i| (i, j)));
+        chart
+            .draw_series(land.filter(|&(i, j)| m.land[j * m.nx + i]).map(|(i, j)| {
+                let x0 = m.x_west + i as f64 * m.dx;
+                let y0 = m.y_south + j as f64 * m.dy;
+                Rectangle::new(
+                    [(km(x0), km(y0)), (km(x0 + m.dx), km(y0 + m.dy))],
+                    RGBColor(215, 205, 185).filled(),
+                )
+            }))
+            .map_err(|e| e.to_string())?;
+    }
+    for seg in &scene.coastline {
+        chart
+            .draw_series(LineSeries::new(
+                seg.iter().map(|&(x, y)| (km(x), km(y))),
+                BLACK.stroke_width(1),
+            ))
+            .map_err(|e| e.to_string())?;
+    }
+    // Velocity vectors on every other node: length v_scale km per m/s.
+    let stride = 2;
+    for j in (0..g.ny).step_by(stride) {
+        for i in (0..g.nx).step_by(stride) {
+            let k = j * g.nx + i;
+            let (Some(u), Some(v)) = (snap.gridded.u[k], snap.gridded.v[k]) else {
+                continue;
+            };
+            let (x, y) = g.node(i, j);
+            let (x0, y0) = (km(x), km(y));
+            let (x1, y1) = (x0 + v_scale * u, y0 + v_scale * v);
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(x0, y0), (x1, y1)],
+                    BLACK.stroke_width(1),
+                )))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(std::iter::once(Circle::new((x1, y1), 1, BLACK.filled())))
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes `dynamics.png` into `dir`; returns its path.
+pub fn write_dynamics_figure(
+    dir: &Path,
+    scene: &DynScene,
+    run: &DynRun,
+) -> Result<PathBuf, FigureError> {
+    register_font();
+    let path = dir.join("dynamics.png");
+    let fail = |message: String| FigureError {
+        path: path.clone(),
+        message,
+    };
+    let first = &run.snapshots[0];
+    let last = &run.snapshots[run.snapshots.len() - 1];
+    let h_max = last.max_thickness.max(first.max_thickness).max(1e-3);
+    let v_max = run
+        .snapshots
+        .iter()
+        .map(|s| s.max_speed)
+        .fold(0.0, f64::max)
+        .max(1e-3);
+    // The fastest arrow spans two output cells.
+    let v_scale = 2.0 * scene.grid.dx / 1000.0 / v_max;
+    let aspect =
+        (scene.domain.y_max - scene.domain.y_min) / (scene.domain.x_max - scene.domain.x_min);
+    let w = 1500u32;
+    let h = ((w as f64 / 2.0) * aspect + 90.0) as u32;
+    {
+        let root = BitMapBackend::new(&path, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
+        let (top, bottom) = root.split_vertically(h - 40);
+        let halves = top.split_evenly((1, 2));
+        panel(&halves[0], scene, first, h_max, v_scale).map_err(fail)?;
+        panel(&halves[1], scene, last, h_max, v_scale).map_err(fail)?;
+        let legend = format!(
+            "{}: ice thickness, colour white 0 m → blue {:.2} m → purple {:.2} m; arrows: velocity, the longest {:.2} m/s; grey: land (GSHHG)",
+            scene.name,
+            h_max / 2.0,
+            h_max,
+            v_max
+        );
+        bottom
+            .draw(&Text::new(legend, (20, 10), ("sans-serif", 16)))
+            .map_err(|e| fail(e.to_string()))?;
+        root.present().map_err(|e| fail(e.to_string()))?;
+    }
+    Ok(path)
+}
