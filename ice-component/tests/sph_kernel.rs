@@ -131,3 +131,54 @@ fn lattice_sums_reproduce_constant_and_linear_fields() {
         );
     }
 }
+
+/// Projection onto a grid (eq. 2, 15) of a uniform lattice with uniform velocity: at interior
+/// nodes (≥ 4 smoothing lengths from the edge) the mass per area, concentration, thickness and
+/// velocity come back to 5e-3 (the lattice-sum bar above) — thickness and velocity exactly up to
+/// round-off, being Shepard-normalised; outside the ice they are undefined.
+#[test]
+fn projection_onto_a_grid_reproduces_a_uniform_field() {
+    use ice_component::sph::interpolate::{Grid2, project};
+    use ice_component::sph::kernel::Gaussian;
+    let k = Gaussian::new(3.0);
+    let spacing = 1000.0;
+    let mut p = Particles::seed_lattice(0.0, 0.0, 40, 40, spacing, 1.0, 917.0, &|_, _| {
+        Some((0.4, 0.8))
+    });
+    let pairs = PairList::build(&p.x, &p.y, &p.sml, &k);
+    mass_density(&mut p, &pairs, &k);
+    for i in 0..p.len() {
+        p.u[i] = 0.25;
+        p.v[i] = -0.1;
+    }
+    let grid = Grid2 {
+        x0: -10_000.0,
+        y0: -10_000.0,
+        dx: 1700.0,
+        dy: 1700.0,
+        nx: 35,
+        ny: 35,
+    };
+    let g = project(&p, &k, grid, 0.05, 1.0);
+    let mut interior = 0;
+    for j in 0..grid.ny {
+        for i in 0..grid.nx {
+            let (x, y) = grid.node(i, j);
+            let q = j * grid.nx + i;
+            let inside = (4000.0..=35_000.0).contains(&x) && (4000.0..=35_000.0).contains(&y);
+            if inside {
+                interior += 1;
+                assert!((g.mass[q] / (917.0 * 0.8 * 0.4) - 1.0).abs() < 5e-3);
+                assert!((g.conc[q] / 0.8 - 1.0).abs() < 5e-3);
+                assert!((g.thickness[q].unwrap() - 0.4).abs() < 1e-12);
+                assert!((g.u[q].unwrap() - 0.25).abs() < 1e-12);
+                assert!((g.v[q].unwrap() + 0.1).abs() < 1e-12);
+            }
+            if x < -4000.0 || y < -4000.0 {
+                assert_eq!(g.thickness[q], None);
+                assert_eq!(g.mass[q], 0.0);
+            }
+        }
+    }
+    assert!(interior > 200);
+}

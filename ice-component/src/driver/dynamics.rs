@@ -89,7 +89,13 @@ fn snapshot(
 ) -> Snapshot {
     Snapshot {
         time_s,
-        gridded: project(p, d.kernel.as_ref(), scene.grid, MIN_COVER),
+        gridded: project(
+            p,
+            d.kernel.as_ref(),
+            scene.grid,
+            MIN_COVER,
+            scene.params.n_max,
+        ),
         particles: p.len(),
         mass: p.total_mass(),
         outflow,

@@ -2,7 +2,9 @@
 //! ice→ocean feedback:
 //!
 //! - ice mass per unit area M(r) = Σ_j m_j W(r − r_j, h_j) (eq. 15), kg/m²;
-//! - concentration N(r) = Σ_j (m_j/M_j) N_j W (eq. 2);
+//! - concentration N(r) = Σ_j (m_j/M_j) N_j W (eq. 2), capped at `n_max` (where particles are
+//!   irregularly packed — against a coast, in a ridge — Σ (m_j/M_j) W departs from 1 by a few
+//!   per cent and the sum alone could exceed N_max);
 //! - thickness and velocity as Shepard-normalised averages Σ (m_j/M_j) f_j W / Σ (m_j/M_j) W,
 //!   defined where the ice cover is (that sum ≥ `min_cover`), `None` elsewhere.
 
@@ -54,7 +56,13 @@ pub struct Gridded {
 }
 
 /// Projects the particles onto `grid`.
-pub fn project(p: &Particles, kernel: &dyn Kernel, grid: Grid2, min_cover: f64) -> Gridded {
+pub fn project(
+    p: &Particles,
+    kernel: &dyn Kernel,
+    grid: Grid2,
+    min_cover: f64,
+    n_max: f64,
+) -> Gridded {
     let support = kernel.support();
     let h_max = p.sml.iter().copied().fold(0.0, f64::max);
     let cells = CellList::build(&p.x, &p.y, support * h_max);
@@ -98,7 +106,7 @@ pub fn project(p: &Particles, kernel: &dyn Kernel, grid: Grid2, min_cover: f64) 
     };
     for a in rows.into_iter().flatten() {
         g.mass.push(a[0]);
-        g.conc.push(a[1]);
+        g.conc.push(a[1].min(n_max));
         let covered = a[2] >= min_cover;
         g.thickness.push(covered.then(|| a[3] / a[2]));
         g.u.push(covered.then(|| a[4] / a[2]));
