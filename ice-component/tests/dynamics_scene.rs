@@ -94,7 +94,7 @@ fn liaodong_scene_runs_and_writes_netcdf_and_png() {
     assert!(defined.len() > 1000);
     assert!(defined.iter().all(|&v| v > 0.0 && v < 5.0));
     assert!(n.iter().all(|&v| (0.0..=1.0 + 1e-9).contains(&v)));
-    assert!(land.iter().any(|&l| l == 1.0) && land.iter().any(|&l| l == 0.0));
+    assert!(land.contains(&1.0) && land.contains(&0.0));
     // Mass budget per snapshot.
     for t in 0..nt {
         assert!(
