@@ -18,12 +18,13 @@ use rayon::prelude::*;
 use crate::dynamics::boundary::Domain;
 use crate::dynamics::drag::implicit_velocity;
 use crate::dynamics::forcing::{DynForcing, Sample};
-use crate::dynamics::momentum::{internal_acceleration, velocity_gradient};
+use crate::dynamics::momentum::{internal_acceleration, stress_over_m2, velocity_gradient};
 use crate::dynamics::params::{DynParamError, DynParams};
 use crate::dynamics::rheology;
 use crate::dynamics::timestep::{Limits, limits};
-use crate::sph::density::{concentration_and_thickness, mass_density, smoothing_length};
-use crate::sph::{Kernel, PairList, Particles};
+use crate::sph::density;
+use crate::sph::kernel::{Gaussian, WendlandC2};
+use crate::sph::{Kernel, KernelChoice, PairList, Particles};
 
 /// Why a dynamics step failed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -127,8 +128,11 @@ pub struct Dynamics {
     pub domain: Domain,
     /// Neighbour pairs of the current sub-step.
     pub pairs: PairList,
+    rebuilds: usize,
+    vol: Vec<f64>,
+    s_over_m2: Vec<[f64; 3]>,
+    samples: Vec<Option<Sample>>,
     grad: Vec<[f64; 4]>,
-    pair_terms: Vec<[f64; 2]>,
     acc: Vec<[f64; 2]>,
 }
 
@@ -151,8 +155,11 @@ impl Dynamics {
             params,
             domain,
             pairs: PairList::default(),
+            rebuilds: 0,
+            vol: Vec::new(),
+            s_over_m2: Vec::new(),
+            samples: Vec::new(),
             grad: Vec::new(),
-            pair_terms: Vec::new(),
             acc: Vec::new(),
         })
     }
@@ -204,7 +211,7 @@ impl Dynamics {
                 rep.governing_limit = name;
                 rep.limit_s = max_dt;
             }
-            rep.pair_steps += self.pairs.len();
+            rep.pair_steps += self.pairs.inside();
             self.velocity_gradient(p); // 4
             rep.yielding = self.stress(p, sub); // 5
             self.force(p); // 6
@@ -215,16 +222,60 @@ impl Dynamics {
         Ok(rep)
     }
 
-    /// Stage 1: neighbour pairs with their kernel values.
+    /// Stage 1: neighbour pairs with their kernel values — the list rebuilt when particles
+    /// have moved more than its skin allows, otherwise re-evaluated in place.
     pub fn neighbours(&mut self, p: &Particles) {
-        self.pairs = PairList::build(&p.x, &p.y, &p.sml, self.kernel.as_ref());
+        // The concrete kernel, so its evaluation inlines into the pair loops.
+        fn update<K: Kernel>(d: &mut Dynamics, p: &Particles, k: &K, stale: bool) {
+            if stale {
+                let h_min = p.sml.iter().copied().fold(f64::INFINITY, f64::min);
+                let skin = d.params.neighbour_skin * if h_min.is_finite() { h_min } else { 0.0 };
+                d.pairs = PairList::build_with_skin(&p.x, &p.y, &p.sml, k, skin);
+                d.rebuilds += 1;
+            } else {
+                d.pairs.refresh(&p.x, &p.y, &p.sml, k);
+            }
+        }
+        let stale = self
+            .pairs
+            .is_stale(&p.x, &p.y, &p.sml, self.kernel.support());
+        match self.params.kernel {
+            KernelChoice::Gaussian { cutoff } => update(self, p, &Gaussian::new(cutoff), stale),
+            KernelChoice::WendlandC2 => update(self, p, &WendlandC2, stale),
+        }
+    }
+
+    /// Times the neighbour list was rebuilt (rather than re-evaluated).
+    pub fn rebuilds(&self) -> usize {
+        self.rebuilds
     }
 
     /// Stage 2: mass density, concentration and thickness, smoothing length.
     pub fn density(&mut self, p: &mut Particles) {
-        mass_density(p, &self.pairs, self.kernel.as_ref());
-        concentration_and_thickness(p, self.params.rho_ice, self.params.n_max);
-        smoothing_length(p, self.params.sml_ratio_max, self.params.sml_relaxation);
+        let q = &self.params;
+        let (rho, n_max, ratio, relax) = (q.rho_ice, q.n_max, q.sml_ratio_max, q.sml_relaxation);
+        match q.kernel {
+            KernelChoice::Gaussian { cutoff } => density::update(
+                p,
+                &self.pairs,
+                &Gaussian::new(cutoff),
+                rho,
+                n_max,
+                ratio,
+                relax,
+                &mut self.vol,
+            ),
+            KernelChoice::WendlandC2 => density::update(
+                p,
+                &self.pairs,
+                &WendlandC2,
+                rho,
+                n_max,
+                ratio,
+                relax,
+                &mut self.vol,
+            ),
+        }
     }
 
     /// Stage 3: the time-step limits.
@@ -234,22 +285,26 @@ impl Dynamics {
 
     /// Stage 4: velocity gradients.
     pub fn velocity_gradient(&mut self, p: &Particles) {
-        velocity_gradient(p, &self.pairs, &mut self.grad);
+        velocity_gradient(p, &self.pairs, &self.vol, &mut self.grad);
     }
 
     /// Stage 5: stress update; returns the number of yielding particles.
     pub fn stress(&mut self, p: &mut Particles, dt: f64) -> usize {
         let params = &self.params;
         let grad = &self.grad;
-        let conc = &p.conc;
+        let (conc, thickness, dens) = (&p.conc, &p.thickness, &p.dens);
+        self.s_over_m2.resize(p.len(), [0.0; 3]);
         p.elastic
             .par_iter_mut()
             .zip(p.stress.par_iter_mut())
+            .zip(self.s_over_m2.par_iter_mut())
             .enumerate()
-            .map(|(k, (e, s))| {
+            .with_min_len(1024)
+            .map(|(k, ((e, s), sm))| {
                 let u = rheology::update(params, *e, grad[k], conc[k], dt);
                 *e = u.elastic;
                 *s = u.total;
+                *sm = stress_over_m2(conc[k], thickness[k], dens[k], u.total);
                 usize::from(u.yielded)
             })
             .sum()
@@ -257,7 +312,7 @@ impl Dynamics {
 
     /// Stage 6: internal stress divergence.
     pub fn force(&mut self, p: &Particles) {
-        internal_acceleration(p, &self.pairs, &mut self.pair_terms, &mut self.acc);
+        internal_acceleration(p, &self.pairs, &self.s_over_m2, &mut self.acc);
     }
 
     /// Stage 7: velocities (external forces, implicit drag and Coriolis), positions, coasts and
@@ -271,63 +326,59 @@ impl Dynamics {
         dt: f64,
         rep: &mut DynReport,
     ) -> Result<(), DynError> {
-        let samples: Vec<Option<Sample>> =
-            p.x.par_iter()
-                .zip(p.y.par_iter())
-                .map(|(&x, &y)| forcing.sample(x, y, t))
-                .collect();
-        for (k, s) in samples.iter().enumerate() {
-            let Some(s) = s else {
-                return Err(DynError::NoForcing {
-                    particle: k,
-                    x: p.x[k],
-                    y: p.y[k],
-                });
-            };
-            let fields = [
-                ("wind", s.wind),
-                ("current", s.current),
-                ("sea-surface slope", s.slope),
-            ];
-            if let Some((field, v)) = fields.iter().find(|f| !f.1.iter().all(|c| c.is_finite())) {
-                return Err(DynError::BadForcing {
-                    particle: k,
-                    field,
-                    value: if v[0].is_finite() { v[1] } else { v[0] },
-                });
-            }
+        p.x.par_iter()
+            .zip(p.y.par_iter())
+            .with_min_len(1024)
+            .map(|(&x, &y)| forcing.sample(x, y, t))
+            .collect_into_vec(&mut self.samples);
+        let samples = &self.samples;
+        let usable = |s: &Option<Sample>| {
+            s.is_some_and(|s| {
+                s.wind
+                    .iter()
+                    .chain(&s.current)
+                    .chain(&s.slope)
+                    .all(|c| c.is_finite())
+            })
+        };
+        if !samples.par_iter().with_min_len(4096).all(usable) {
+            return Err(forcing_error(p, samples));
         }
         let params = &self.params;
         let domain = &self.domain;
         let acc = &self.acc;
         let thickness = &p.thickness;
-        // (coast contact, drag time scale) per particle.
-        let results: Vec<(bool, f64)> = p
+        // (coast contacts, shortest drag time scale, any particle outside) in one reduction;
+        // counts, minima and flags do not depend on the reduction order.
+        let (contacts, tau_min, outside) = p
             .x
             .par_iter_mut()
             .zip(p.y.par_iter_mut())
             .zip(p.u.par_iter_mut().zip(p.v.par_iter_mut()))
             .enumerate()
+            .with_min_len(1024)
             .map(|(k, ((x, y), (u, v)))| {
-                let f = samples[k].as_ref().expect("checked above");
-                let mut vel = implicit_velocity(params, [*u, *v], thickness[k], f, acc[k], dt);
-                let dw = (f.current[0] - vel[0]).hypot(f.current[1] - vel[1]);
+                // Every sample was checked above.
+                let f = samples[k].unwrap_or_default();
+                let mut vel = implicit_velocity(params, [*u, *v], thickness[k], &f, acc[k], dt);
+                let (ex, ey) = (f.current[0] - vel[0], f.current[1] - vel[1]);
+                let dw = (ex * ex + ey * ey).sqrt();
                 let tau = params.rho_ice * thickness[k] / (params.rho_water * params.c_water * dw);
                 let mut pos = [*x, *y];
                 let contact = domain.advance(&mut pos, &mut vel, dt, params.coast_slip);
                 (*x, *y, *u, *v) = (pos[0], pos[1], vel[0], vel[1]);
-                (contact, tau)
+                (usize::from(contact), tau, !domain.contains(pos[0], pos[1]))
             })
-            .collect();
+            .reduce(
+                || (0, f64::INFINITY, false),
+                |a, b| (a.0 + b.0, a.1.min(b.1), a.2 || b.2),
+            );
         check_finite(p, rep.substeps)?;
-        rep.coast_contacts += results.iter().filter(|r| r.0).count();
-        rep.drag_time_scale_s = results
-            .iter()
-            .map(|r| r.1)
-            .fold(rep.drag_time_scale_s, f64::min);
-        let n = p.len();
-        let keep: Vec<bool> = (0..n).map(|k| domain.contains(p.x[k], p.y[k])).collect();
-        if keep.iter().any(|k| !k) {
+        rep.coast_contacts += contacts;
+        rep.drag_time_scale_s = rep.drag_time_scale_s.min(tau_min);
+        if outside {
+            let n = p.len();
+            let keep: Vec<bool> = (0..n).map(|k| domain.contains(p.x[k], p.y[k])).collect();
             rep.outflow_mass += (0..n).filter(|&k| !keep[k]).map(|k| p.mass[k]).sum::<f64>();
             rep.outflow_particles += p.retain(&keep);
         }
@@ -335,7 +386,37 @@ impl Dynamics {
     }
 }
 
-/// The chokepoint: every state quantity finite.
+/// The error for the first particle whose forcing is missing or not finite.
+fn forcing_error(p: &Particles, samples: &[Option<Sample>]) -> DynError {
+    for (k, s) in samples.iter().enumerate() {
+        let Some(s) = s else {
+            return DynError::NoForcing {
+                particle: k,
+                x: p.x[k],
+                y: p.y[k],
+            };
+        };
+        let fields = [
+            ("wind", s.wind),
+            ("current", s.current),
+            ("sea-surface slope", s.slope),
+        ];
+        if let Some((field, v)) = fields.iter().find(|f| !f.1.iter().all(|c| c.is_finite())) {
+            return DynError::BadForcing {
+                particle: k,
+                field,
+                value: if v[0].is_finite() { v[1] } else { v[0] },
+            };
+        }
+    }
+    DynError::NoForcing {
+        particle: 0,
+        x: f64::NAN,
+        y: f64::NAN,
+    }
+}
+
+/// The chokepoint: every state quantity finite (the first offender by index is reported).
 fn check_finite(p: &Particles, substep: usize) -> Result<(), DynError> {
     let fields: [(&'static str, &[f64]); 7] = [
         ("x", &p.x),
@@ -346,6 +427,13 @@ fn check_finite(p: &Particles, substep: usize) -> Result<(), DynError> {
         ("concentration", &p.conc),
         ("mass density", &p.dens),
     ];
+    // One parallel pass for the common case; the search for the culprit only on failure.
+    let finite = |k: usize| {
+        fields.iter().all(|f| f.1[k].is_finite()) && p.stress[k].iter().all(|c| c.is_finite())
+    };
+    if (0..p.len()).into_par_iter().with_min_len(4096).all(finite) {
+        return Ok(());
+    }
     for (quantity, values) in fields {
         if let Some(k) = values.iter().position(|v| !v.is_finite()) {
             return Err(DynError::NonFinite {
@@ -356,15 +444,15 @@ fn check_finite(p: &Particles, substep: usize) -> Result<(), DynError> {
             });
         }
     }
-    for (k, s) in p.stress.iter().enumerate() {
-        if let Some(c) = s.iter().find(|c| !c.is_finite()) {
-            return Err(DynError::NonFinite {
-                particle: k,
-                quantity: "stress",
-                value: *c,
-                substep,
-            });
-        }
-    }
-    Ok(())
+    let k = (0..p.len()).find(|&k| !finite(k)).unwrap_or(0);
+    let value = p
+        .stress
+        .get(k)
+        .and_then(|s| s.iter().copied().find(|c| !c.is_finite()));
+    Err(DynError::NonFinite {
+        particle: k,
+        quantity: "stress",
+        value: value.unwrap_or(f64::NAN),
+        substep,
+    })
 }

@@ -4,7 +4,7 @@
 
 use ice_component::dynamics::boundary::{Domain, LandMask};
 use ice_component::dynamics::forcing::{Sample, Uniform};
-use ice_component::dynamics::momentum::internal_acceleration;
+use ice_component::dynamics::momentum::{internal_acceleration, stress_over_m2};
 use ice_component::dynamics::params::DynParams;
 use ice_component::pipeline::Dynamics;
 use ice_component::sph::Particles;
@@ -196,9 +196,18 @@ fn internal_forces_sum_to_zero() {
         parts.stress.iter().any(|s| s[0].abs() > 1.0),
         "stresses are not trivial"
     );
-    let mut terms = Vec::new();
     let mut acc = Vec::new();
-    internal_acceleration(&parts, &d.pairs, &mut terms, &mut acc);
+    let sm: Vec<[f64; 3]> = (0..parts.len())
+        .map(|k| {
+            stress_over_m2(
+                parts.conc[k],
+                parts.thickness[k],
+                parts.dens[k],
+                parts.stress[k],
+            )
+        })
+        .collect();
+    internal_acceleration(&parts, &d.pairs, &sm, &mut acc);
     let (mut sx, mut sy, mut scale) = (0.0, 0.0, 0.0);
     for (m, a) in parts.mass.iter().zip(&acc) {
         sx += m * a[0];

@@ -107,12 +107,12 @@ fn lattice_sums_reproduce_constant_and_linear_fields() {
             0.0,
             0.0,
         );
-        pairs.for_each_of(centre, |_, pair, o, sign| {
+        pairs.for_each_of(centre, |_, pair, o, _| {
             let vol = p.mass[o] / p.dens[o];
             interp += vol * f(p.x[o], p.y[o]) * pair.w;
             let df = f(p.x[o], p.y[o]) - f(p.x[centre], p.y[centre]);
-            gx += vol * df * sign * pair.f * pair.dx;
-            gy += vol * df * sign * pair.f * pair.dy;
+            gx += vol * df * pair.f * (p.x[centre] - p.x[o]);
+            gy += vol * df * pair.f * (p.y[centre] - p.y[o]);
         });
         let exact = f(p.x[centre], p.y[centre]);
         assert!(

@@ -25,12 +25,12 @@ pub fn implicit_velocity(
         WindStress::Absolute => forcing.wind,
         WindStress::Relative => [forcing.wind[0] - vel[0], forcing.wind[1] - vel[1]],
     };
-    let wind_speed = wind_rel[0].hypot(wind_rel[1]);
+    let wind_speed = (wind_rel[0] * wind_rel[0] + wind_rel[1] * wind_rel[1]).sqrt();
     let ka = p.rho_air * p.c_air * wind_speed * inv_mass;
     let ax = ka * wind_rel[0] - p.gravity * forcing.slope[0] + internal[0];
     let ay = ka * wind_rel[1] - p.gravity * forcing.slope[1] + internal[1];
     let dw = [forcing.current[0] - vel[0], forcing.current[1] - vel[1]];
-    let c = p.rho_water * p.c_water * dw[0].hypot(dw[1]) * inv_mass;
+    let c = p.rho_water * p.c_water * (dw[0] * dw[0] + dw[1] * dw[1]).sqrt() * inv_mass;
     let r1 = vel[0] + dt * (c * forcing.current[0] + ax);
     let r2 = vel[1] + dt * (c * forcing.current[1] + ay);
     let d = 1.0 + dt * c;

@@ -4,63 +4,77 @@
 //! - internal stress divergence in the symmetric, momentum-conserving form
 //!   dV_i/dt|int = Σ_j m_j (S_i/M_i² + S_j/M_j²) · ∇_i W_ij, with S = N h σ (N/m).
 //!
-//! The pair term of the force is computed once per pair; particle i receives +m_j a_ij and j
-//! receives −m_i a_ij, so Σ m_k dV_k/dt = 0 up to round-off.
+//! Kernel values and gradients are evaluated once per pair (in the neighbour list); particle i
+//! receives +m_j a_ij and j receives −m_i a_ij exactly, so Σ m_k dV_k/dt = 0 up to the round-off
+//! of the sums.
 
 use rayon::prelude::*;
 
 use crate::sph::{PairList, Particles};
 
-/// Velocity gradient [∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y] of every particle, 1/s.
-pub fn velocity_gradient(p: &Particles, pairs: &PairList, out: &mut Vec<[f64; 4]>) {
+/// Velocity gradient [∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y] of every particle, 1/s, given each
+/// particle's volume `vol` = m/M (m²).
+pub fn velocity_gradient(p: &Particles, pairs: &PairList, vol: &[f64], out: &mut Vec<[f64; 4]>) {
     out.resize(p.len(), [0.0; 4]);
-    out.par_iter_mut().enumerate().for_each(|(k, g)| {
-        let mut a = [0.0; 4];
-        pairs.for_each_of(k, |_, pair, o, sign| {
-            let vol = p.mass[o] / p.dens[o];
-            let (gx, gy) = (sign * pair.f * pair.dx, sign * pair.f * pair.dy);
-            let (du, dv) = (p.u[o] - p.u[k], p.v[o] - p.v[k]);
-            a[0] += vol * du * gx;
-            a[1] += vol * du * gy;
-            a[2] += vol * dv * gx;
-            a[3] += vol * dv * gy;
+    out.par_iter_mut()
+        .enumerate()
+        .with_min_len(1024)
+        .for_each(|(k, g)| {
+            let mut a = [0.0; 4];
+            let (xk, yk) = (p.x[k], p.y[k]);
+            pairs.for_each_of(k, |_, pair, o, _| {
+                let vol = vol[o];
+                let (gx, gy) = (pair.f * (xk - p.x[o]), pair.f * (yk - p.y[o]));
+                let (du, dv) = (p.u[o] - p.u[k], p.v[o] - p.v[k]);
+                a[0] += vol * du * gx;
+                a[1] += vol * du * gy;
+                a[2] += vol * dv * gx;
+                a[3] += vol * dv * gy;
+            });
+            *g = a;
         });
-        *g = a;
-    });
 }
 
-/// Acceleration from the internal stress of every particle, m/s²; `pair_terms` is scratch.
+/// S/M² = N h σ/M² of one particle, N m³/kg².
+#[inline]
+pub fn stress_over_m2(conc: f64, thickness: f64, dens: f64, stress: [f64; 3]) -> [f64; 3] {
+    let c = conc * thickness / (dens * dens);
+    [c * stress[0], c * stress[1], c * stress[2]]
+}
+
+/// Acceleration from the internal stress of every particle, m/s², given S/M² per particle
+/// ([`stress_over_m2`]).
+///
+/// Each particle gathers over its pairs; the pair term t = (S_i/M_i² + S_j/M_j²) is formed
+/// with the same two operands on both sides (IEEE addition commutes) and the gradients
+/// F (r_i − r_j) and F (r_j − r_i) are exact negatives, so i receives exactly the opposite of
+/// what j receives, per pair.
 pub fn internal_acceleration(
     p: &Particles,
     pairs: &PairList,
-    pair_terms: &mut Vec<[f64; 2]>,
+    sm: &[[f64; 3]],
     out: &mut Vec<[f64; 2]>,
 ) {
-    // S/M² per particle, N m³/kg².
-    let s_over_m2 = |k: usize| {
-        let c = p.conc[k] * p.thickness[k] / (p.dens[k] * p.dens[k]);
-        let s = p.stress[k];
-        [c * s[0], c * s[1], c * s[2]]
-    };
-    pairs
-        .pairs
-        .par_iter()
-        .map(|pair| {
-            let (a, b) = (s_over_m2(pair.i as usize), s_over_m2(pair.j as usize));
-            let t = [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
-            let (gx, gy) = (pair.f * pair.dx, pair.f * pair.dy);
-            [t[0] * gx + t[2] * gy, t[2] * gx + t[1] * gy]
-        })
-        .collect_into_vec(pair_terms);
     out.resize(p.len(), [0.0; 2]);
-    let terms = &*pair_terms;
-    out.par_iter_mut().enumerate().for_each(|(k, acc)| {
-        let mut a = [0.0; 2];
-        pairs.for_each_of(k, |q, _, o, sign| {
-            let m = sign * p.mass[o];
-            a[0] += m * terms[q][0];
-            a[1] += m * terms[q][1];
+    out.par_iter_mut()
+        .enumerate()
+        .with_min_len(1024)
+        .for_each(|(k, acc)| {
+            let mut a = [0.0; 2];
+            let mine = sm[k];
+            let (xk, yk) = (p.x[k], p.y[k]);
+            pairs.for_each_of(k, |_, pair, o, _| {
+                let theirs = sm[o];
+                let t = [
+                    mine[0] + theirs[0],
+                    mine[1] + theirs[1],
+                    mine[2] + theirs[2],
+                ];
+                let (gx, gy) = (pair.f * (xk - p.x[o]), pair.f * (yk - p.y[o]));
+                let m = p.mass[o];
+                a[0] += m * (t[0] * gx + t[2] * gy);
+                a[1] += m * (t[2] * gx + t[1] * gy);
+            });
+            *acc = a;
         });
-        *acc = a;
-    });
 }

@@ -57,6 +57,10 @@ pub struct DynParams {
     /// literally, which is unstable at ice edges; default 0.25, see
     /// [`crate::sph::density::smoothing_length`]).
     pub sml_relaxation: f64,
+    /// Skin of the neighbour list in units of the smallest smoothing length: pairs up to
+    /// support·h + skin are kept, and the list is rebuilt only when particles have moved
+    /// enough to need it (0: rebuilt every sub-step; default 0.15).
+    pub neighbour_skin: f64,
     /// Safety factor on every time-step limit (the step is at most this fraction of a limit).
     pub cfl: f64,
     /// Sub-cycle automatically when the step exceeds a limit; otherwise stop with an error.
@@ -89,6 +93,7 @@ impl Default for DynParams {
             kernel: KernelChoice::default(),
             sml_ratio_max: 2.0,
             sml_relaxation: 0.25,
+            neighbour_skin: 0.15,
             cfl: 0.5,
             subcycle: true,
             max_substeps: 1000,
@@ -207,6 +212,12 @@ impl DynParams {
             self.sml_relaxation,
             self.sml_relaxation > 0.0 && self.sml_relaxation <= 1.0,
             "must lie in (0, 1]",
+        )?;
+        check(
+            "neighbour_skin",
+            self.neighbour_skin,
+            (0.0..=3.0).contains(&self.neighbour_skin),
+            "must lie in [0, 3] smoothing lengths",
         )?;
         check(
             "cfl",

@@ -9,6 +9,8 @@
 //! Water drag and Coriolis are implicit and do not limit the step; the drag time scale
 //! ρ_i h/(ρ_w c_w |ΔV|) is reported for information. Every limit is multiplied by `cfl`.
 
+use rayon::prelude::*;
+
 use super::params::DynParams;
 use crate::sph::Particles;
 
@@ -41,13 +43,14 @@ impl Limits {
 
 /// The limits for the particles as they are; `coast_cell` is the mask cell size, if any.
 pub fn limits(p: &DynParams, particles: &Particles, coast_cell: Option<f64>) -> Limits {
-    let h_min = particles.sml.iter().copied().fold(f64::INFINITY, f64::min);
-    let v_max = particles
-        .u
-        .iter()
-        .zip(&particles.v)
-        .map(|(u, v)| u.hypot(*v))
-        .fold(0.0, f64::max);
+    let (h_min, v2_max) = particles
+        .sml
+        .par_iter()
+        .zip(particles.u.par_iter().zip(particles.v.par_iter()))
+        .with_min_len(4096)
+        .map(|(h, (u, v))| (*h, u * u + v * v))
+        .reduce(|| (f64::INFINITY, 0.0), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+    let v_max = v2_max.sqrt();
     let wave = ((p.bulk_modulus + p.shear_modulus) / p.rho_ice).sqrt();
     let nu = (p.shear_viscosity + p.bulk_viscosity) / p.rho_ice;
     let reach = (0.25 * h_min).min(coast_cell.map_or(f64::INFINITY, |c| 0.5 * c));

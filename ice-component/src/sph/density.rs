@@ -25,15 +25,18 @@ pub fn concentration_and_thickness(p: &mut Particles, rho_ice: f64, n_max: f64) 
         .par_iter_mut()
         .zip(p.thickness.par_iter_mut())
         .enumerate()
-        .for_each(|(k, (n, h))| {
-            let n_free = dens[k] / (rho_ice * *h);
-            if n_free > n_max {
-                *n = n_max;
-                *h = dens[k] / (rho_ice * n_max);
-            } else {
-                *n = n_free;
-            }
-        });
+        .for_each(|(k, (n, h))| (*n, *h) = capped(dens[k], *h, rho_ice, n_max));
+}
+
+/// (N, h) of eq. 16-17 for mass density `m` and thickness `h`.
+#[inline]
+fn capped(m: f64, h: f64, rho_ice: f64, n_max: f64) -> (f64, f64) {
+    let n_free = m / (rho_ice * h);
+    if n_free > n_max {
+        (n_max, m / (rho_ice * n_max))
+    } else {
+        (n_free, h)
+    }
 }
 
 /// Eq. 7 in 2-D: h_i → h0_i (M0_i/M_i)^{1/2}, held within [h0/r, h0·r] for r = `ratio_max`
@@ -46,14 +49,58 @@ pub fn concentration_and_thickness(p: &mut Particles, rho_ice: f64, n_max: f64) 
 pub fn smoothing_length(p: &mut Particles, ratio_max: f64, relax: f64) {
     let (dens, dens0, sml0) = (&p.dens, &p.dens0, &p.sml0);
     p.sml.par_iter_mut().enumerate().for_each(|(k, h)| {
-        let r = (dens0[k] / dens[k]).sqrt();
-        let target = sml0[k] * r.clamp(1.0 / ratio_max, ratio_max);
-        *h = if relax == 1.0 {
-            target
-        } else {
-            *h * (target / *h).powf(relax)
-        };
+        *h = relaxed_sml(*h, sml0[k], dens0[k], dens[k], ratio_max, relax);
     });
+}
+
+/// The smoothing length after one relaxed eq. 7 update.
+#[inline]
+fn relaxed_sml(h: f64, h0: f64, m0: f64, m: f64, ratio_max: f64, relax: f64) -> f64 {
+    let target = h0 * (m0 / m).sqrt().clamp(1.0 / ratio_max, ratio_max);
+    let ratio = target / h;
+    // powf is the slowest call of the step; the usual relaxations need only square roots.
+    h * if relax == 1.0 {
+        ratio
+    } else if relax == 0.5 {
+        ratio.sqrt()
+    } else if relax == 0.25 {
+        ratio.sqrt().sqrt()
+    } else {
+        ratio.powf(relax)
+    }
+}
+
+/// The density stage in one pass per particle (each of these depends only on the particle's
+/// own M once the pair sums are done): M (eq. 15), N and h (eq. 16-17), the smoothing length
+/// (eq. 7, relaxed) and the particle volume m/M into `vol`.
+#[allow(clippy::too_many_arguments)] // the stage's constants, each a parameter
+pub fn update<K: Kernel + ?Sized>(
+    p: &mut Particles,
+    pairs: &PairList,
+    kernel: &K,
+    rho_ice: f64,
+    n_max: f64,
+    ratio_max: f64,
+    relax: f64,
+    vol: &mut Vec<f64>,
+) {
+    vol.resize(p.len(), 0.0);
+    let (mass, dens0, sml0) = (&p.mass, &p.dens0, &p.sml0);
+    p.dens
+        .par_iter_mut()
+        .zip(p.conc.par_iter_mut())
+        .zip(p.thickness.par_iter_mut())
+        .zip(p.sml.par_iter_mut().zip(vol.par_iter_mut()))
+        .enumerate()
+        .with_min_len(1024)
+        .for_each(|(k, (((d, n), h), (s, v)))| {
+            let mut m = mass[k] * kernel.self_value(*s);
+            pairs.for_each_of(k, |_, pair, other, _| m += mass[other] * pair.w);
+            *d = m;
+            (*n, *h) = capped(m, *h, rho_ice, n_max);
+            *s = relaxed_sml(*s, sml0[k], dens0[k], m, ratio_max, relax);
+            *v = mass[k] / m;
+        });
 }
 
 /// First density of freshly seeded particles: M with the seeding smoothing length, taken as

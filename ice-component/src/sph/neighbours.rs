@@ -6,7 +6,7 @@
 //! per-particle sum visits its pairs in stored order — so the results are bit-identical for any
 //! number of threads.
 //!
-//! Pair (i, j) with i < j stores r_vec = r_i − r_j, W(r, h_ij) and F with ∇_i W = F r_vec, for the
+//! Pair (i, j) with i < j stores W(r, h_ij) and F with ∇_i W = F (r_i − r_j), for the
 //! symmetrised smoothing length h_ij = (h_i + h_j)/2 (momentum-conserving: ∇_j W = −∇_i W).
 
 use rayon::prelude::*;
@@ -126,17 +126,21 @@ pub struct Pair {
     pub i: u32,
     /// Higher particle index.
     pub j: u32,
-    /// r_i − r_j, m.
-    pub dx: f64,
-    /// r_i − r_j, m.
-    pub dy: f64,
     /// W(|r_i − r_j|, h_ij), 1/m².
     pub w: f64,
-    /// F with ∇_i W = F (dx, dy), 1/m⁴.
+    /// F with ∇_k W = F (r_k − r_other) for either particle k of the pair, 1/m⁴ (the
+    /// separation is recomputed from the positions where it is needed: 24-byte pairs stream
+    /// faster than 40-byte ones, and a − b = −(b − a) exactly keeps the two sides antisymmetric).
     pub f: f64,
 }
 
 /// The pairs of a particle set, with per-particle indices into them.
+///
+/// Built with a *skin* (a Verlet list): the stored pairs are every pair closer than
+/// support·h_ij + skin when the list was built; [`PairList::refresh`] re-evaluates them at the
+/// current positions (pairs now beyond the support get W = F = 0), and
+/// [`PairList::is_stale`] says when particles have moved or smoothing lengths grown enough
+/// that a pair outside the list could have come within the support, so the list must be rebuilt.
 #[derive(Clone, Debug, Default)]
 pub struct PairList {
     /// Pairs sorted by `i`.
@@ -146,18 +150,74 @@ pub struct PairList {
     /// `rev_start[k]..rev_start[k + 1]` indexes `rev`: the pairs whose `j` is k, ascending.
     rev_start: Vec<u32>,
     rev: Vec<u32>,
+    /// Positions and smoothing lengths when the list was built.
+    built: Vec<[f64; 3]>,
+    skin: f64,
+    /// Pairs within the support at the last evaluation.
+    inside: usize,
 }
 
 /// Particles per parallel work item (fixed, so the work split does not depend on threads).
 const CHUNK: usize = 512;
 
+/// Re-evaluates a run of pairs; returns how many are within the support. Kept out of line so
+/// profiles show the neighbour refresh by name.
+#[inline(never)]
+fn refresh_chunk<K: Kernel + ?Sized>(
+    chunk: &mut [Pair],
+    x: &[f64],
+    y: &[f64],
+    sml: &[f64],
+    kernel: &K,
+    support: f64,
+) -> usize {
+    let mut inside = 0;
+    for p in chunk {
+        let (i, j) = (p.i as usize, p.j as usize);
+        let (dx, dy) = (x[i] - x[j], y[i] - y[j]);
+        let r2 = dx * dx + dy * dy;
+        let h = 0.5 * (sml[i] + sml[j]);
+        let reach = support * h;
+        (p.w, p.f) = if r2 < reach * reach {
+            inside += 1;
+            kernel.value_and_factor(r2, h)
+        } else {
+            (0.0, 0.0)
+        };
+    }
+    inside
+}
+
+/// Kernel value and factor within the support, zero beyond (a pair held in the skin).
+#[inline]
+fn evaluate<K: Kernel + ?Sized>(kernel: &K, r2: f64, h: f64) -> (f64, f64) {
+    let reach = kernel.support() * h;
+    if r2 < reach * reach {
+        kernel.value_and_factor(r2, h)
+    } else {
+        (0.0, 0.0)
+    }
+}
+
 impl PairList {
     /// Finds every pair closer than support·h_ij and evaluates the kernel once per pair.
-    pub fn build(x: &[f64], y: &[f64], sml: &[f64], kernel: &dyn Kernel) -> PairList {
+    pub fn build<K: Kernel + ?Sized>(x: &[f64], y: &[f64], sml: &[f64], kernel: &K) -> PairList {
+        PairList::build_with_skin(x, y, sml, kernel, 0.0)
+    }
+
+    /// Finds every pair closer than support·h_ij + `skin` (m) and evaluates the kernel once
+    /// per pair (zero beyond the support).
+    pub fn build_with_skin<K: Kernel + ?Sized>(
+        x: &[f64],
+        y: &[f64],
+        sml: &[f64],
+        kernel: &K,
+        skin: f64,
+    ) -> PairList {
         let n = x.len();
         let support = kernel.support();
         let h_max = sml.iter().copied().fold(0.0, f64::max);
-        let cells = CellList::build(x, y, support * h_max);
+        let cells = CellList::build(x, y, support * h_max + skin);
         let chunks: Vec<Vec<Pair>> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
@@ -171,14 +231,12 @@ impl PairList {
                         let (dx, dy) = (xi - x[j], yi - y[j]);
                         let r2 = dx * dx + dy * dy;
                         let h = 0.5 * (hi + sml[j]);
-                        let reach = support * h;
+                        let reach = support * h + skin;
                         if r2 < reach * reach {
-                            let (w, f) = kernel.value_and_factor(r2, h);
+                            let (w, f) = evaluate(kernel, r2, h);
                             out.push(Pair {
                                 i: i as u32,
                                 j: j as u32,
-                                dx,
-                                dy,
                                 w,
                                 f,
                             });
@@ -210,15 +268,82 @@ impl PairList {
             rev[*s as usize] = q as u32;
             *s += 1;
         }
+        let inside = pairs.iter().filter(|p| p.w > 0.0).count();
         PairList {
             pairs,
             own,
             rev_start,
             rev,
+            built: (0..n).map(|k| [x[k], y[k], sml[k]]).collect(),
+            skin,
+            inside,
         }
     }
 
-    /// Number of unordered pairs.
+    /// True if the list can no longer be trusted: the particle count changed, or
+    /// 2·(largest displacement since the build) + support·(largest growth of a smoothing length)
+    /// reaches the skin — then a pair that was beyond support·h_ij + skin may now be within the
+    /// support.
+    pub fn is_stale(&self, x: &[f64], y: &[f64], sml: &[f64], support: f64) -> bool {
+        if x.len() != self.built.len() {
+            return true;
+        }
+        // Distances change only by relative displacements, so measure displacements from the
+        // centre c of their bounding box: |Δ_i − Δ_j| ≤ |Δ_i − c| + |Δ_j − c| ≤ twice the box's
+        // half-diagonal. Minima and maxima are exact whatever the reduction order, so the
+        // decision is the same on any thread count.
+        let e = self
+            .built
+            .par_iter()
+            .enumerate()
+            .with_min_len(4096)
+            .map(|(k, b)| {
+                let (dx, dy) = (x[k] - b[0], y[k] - b[1]);
+                [dx, dx, dy, dy, sml[k] - b[2]]
+            })
+            .reduce(
+                || {
+                    [
+                        f64::INFINITY,
+                        f64::NEG_INFINITY,
+                        f64::INFINITY,
+                        f64::NEG_INFINITY,
+                        0.0,
+                    ]
+                },
+                |a, b| {
+                    [
+                        a[0].min(b[0]),
+                        a[1].max(b[1]),
+                        a[2].min(b[2]),
+                        a[3].max(b[3]),
+                        a[4].max(b[4]),
+                    ]
+                },
+            );
+        let (hx, hy) = (0.5 * (e[1] - e[0]), 0.5 * (e[3] - e[2]));
+        let (d2, dh) = (hx * hx + hy * hy, e[4]);
+        // NaN positions make the list stale (and are caught at the chokepoint).
+        let reach = 2.0 * d2.sqrt() + support * dh;
+        reach.is_nan() || reach >= self.skin
+    }
+
+    /// Re-evaluates every stored pair at the current positions and smoothing lengths.
+    pub fn refresh<K: Kernel + ?Sized>(&mut self, x: &[f64], y: &[f64], sml: &[f64], kernel: &K) {
+        let support = kernel.support();
+        self.inside = self
+            .pairs
+            .par_chunks_mut(4096)
+            .map(|chunk| refresh_chunk(chunk, x, y, sml, kernel, support))
+            .sum();
+    }
+
+    /// Pairs within the support at the last evaluation.
+    pub fn inside(&self) -> usize {
+        self.inside
+    }
+
+    /// Number of stored unordered pairs (within the support or the skin).
     pub fn len(&self) -> usize {
         self.pairs.len()
     }
@@ -229,8 +354,8 @@ impl PairList {
     }
 
     /// Calls `f(q, pair, other, sign)` for every pair q of particle `k` in a fixed order:
-    /// `other` is the partner, and `sign` is +1 when k is the pair's `i` (so ∇_k W = F (dx, dy))
-    /// and −1 when it is `j` (∇_k W = −F (dx, dy)).
+    /// `other` is the partner, and `sign` is +1 when k is the pair's `i` and −1 when it is `j`.
+    /// The gradient seen by k is ∇_k W = F (r_k − r_other).
     #[inline]
     pub fn for_each_of(&self, k: usize, mut f: impl FnMut(usize, &Pair, usize, f64)) {
         let (a, b) = (self.own[k] as usize, self.own[k + 1] as usize);

@@ -13,6 +13,10 @@ impl Kernel for WendlandC2 {
         2.0
     }
 
+    fn self_value(&self, h: f64) -> f64 {
+        7.0 / (4.0 * std::f64::consts::PI) / (h * h)
+    }
+
     #[inline]
     fn value_and_factor(&self, r2: f64, h: f64) -> (f64, f64) {
         let inv_h2 = 1.0 / (h * h);
