@@ -149,3 +149,17 @@ impl DynForcing for Gridded {
         })
     }
 }
+
+/// Initial ice for [`crate::sph::Particles::seed_lattice`] from gridded thickness (m) and
+/// concentration fields: both interpolated bilinearly (land-aware); no ice where either is
+/// undefined or not positive.
+pub fn initial_ice_from_grids<'a>(
+    thickness: &'a GridField,
+    concentration: &'a GridField,
+) -> impl Fn(f64, f64) -> Option<(f64, f64)> + 'a {
+    move |x, y| {
+        let h = thickness.bilinear(x, y)?.0;
+        let n = concentration.bilinear(x, y)?.0;
+        (h > 0.0 && n > 0.0).then_some((h, n.min(1.0)))
+    }
+}

@@ -20,18 +20,12 @@ pub fn velocity_gradient(p: &Particles, pairs: &PairList, vol: &[f64], out: &mut
         .enumerate()
         .with_min_len(1024)
         .for_each(|(k, g)| {
-            let mut a = [0.0; 4];
-            let (xk, yk) = (p.x[k], p.y[k]);
-            pairs.for_each_of(k, |_, pair, o, _| {
-                let vol = vol[o];
+            let (xk, yk, uk, vk) = (p.x[k], p.y[k], p.u[k], p.v[k]);
+            *g = pairs.sum_of(k, |pair, o| {
                 let (gx, gy) = (pair.f * (xk - p.x[o]), pair.f * (yk - p.y[o]));
-                let (du, dv) = (p.u[o] - p.u[k], p.v[o] - p.v[k]);
-                a[0] += vol * du * gx;
-                a[1] += vol * du * gy;
-                a[2] += vol * dv * gx;
-                a[3] += vol * dv * gy;
+                let (du, dv) = (vol[o] * (p.u[o] - uk), vol[o] * (p.v[o] - vk));
+                [du * gx, du * gy, dv * gx, dv * gy]
             });
-            *g = a;
         });
 }
 
@@ -60,21 +54,18 @@ pub fn internal_acceleration(
         .enumerate()
         .with_min_len(1024)
         .for_each(|(k, acc)| {
-            let mut a = [0.0; 2];
             let mine = sm[k];
             let (xk, yk) = (p.x[k], p.y[k]);
-            pairs.for_each_of(k, |_, pair, o, _| {
+            *acc = pairs.sum_of(k, |pair, o| {
                 let theirs = sm[o];
                 let t = [
                     mine[0] + theirs[0],
                     mine[1] + theirs[1],
                     mine[2] + theirs[2],
                 ];
-                let (gx, gy) = (pair.f * (xk - p.x[o]), pair.f * (yk - p.y[o]));
                 let m = p.mass[o];
-                a[0] += m * (t[0] * gx + t[2] * gy);
-                a[1] += m * (t[2] * gx + t[1] * gy);
+                let (gx, gy) = (m * pair.f * (xk - p.x[o]), m * pair.f * (yk - p.y[o]));
+                [t[0] * gx + t[2] * gy, t[2] * gx + t[1] * gy]
             });
-            *acc = a;
         });
 }

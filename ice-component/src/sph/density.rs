@@ -11,9 +11,8 @@ use super::particles::Particles;
 pub fn mass_density(p: &mut Particles, pairs: &PairList, kernel: &dyn Kernel) {
     let (mass, sml) = (&p.mass, &p.sml);
     p.dens.par_iter_mut().enumerate().for_each(|(k, d)| {
-        let mut m = mass[k] * kernel.self_value(sml[k]);
-        pairs.for_each_of(k, |_, pair, other, _| m += mass[other] * pair.w);
-        *d = m;
+        let [sum] = pairs.sum_of(k, |pair, other| [mass[other] * pair.w]);
+        *d = mass[k] * kernel.self_value(sml[k]) + sum;
     });
 }
 
@@ -94,8 +93,8 @@ pub fn update<K: Kernel + ?Sized>(
         .enumerate()
         .with_min_len(1024)
         .for_each(|(k, (((d, n), h), (s, v)))| {
-            let mut m = mass[k] * kernel.self_value(*s);
-            pairs.for_each_of(k, |_, pair, other, _| m += mass[other] * pair.w);
+            let [sum] = pairs.sum_of(k, |pair, other| [mass[other] * pair.w]);
+            let m = mass[k] * kernel.self_value(*s) + sum;
             *d = m;
             (*n, *h) = capped(m, *h, rho_ice, n_max);
             *s = relaxed_sml(*s, sml0[k], dens0[k], m, ratio_max, relax);

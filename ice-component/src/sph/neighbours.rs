@@ -353,6 +353,45 @@ impl PairList {
         self.pairs.is_empty()
     }
 
+    /// The pairs whose lower particle is `k` (the partner is each pair's `j`).
+    #[inline]
+    pub fn own(&self, k: usize) -> &[Pair] {
+        &self.pairs[self.own[k] as usize..self.own[k + 1] as usize]
+    }
+
+    /// The pairs whose higher particle is `k`, ascending (the partner is each pair's `i`).
+    #[inline]
+    pub fn others(&self, k: usize) -> impl Iterator<Item = &Pair> {
+        self.rev[self.rev_start[k] as usize..self.rev_start[k + 1] as usize]
+            .iter()
+            .map(|&q| &self.pairs[q as usize])
+    }
+
+    /// Σ over the pairs of `k` of `term(pair, partner)`, own pairs first then the others, each
+    /// in stored order (so the sum's bits do not depend on threads). `term` returns values, so
+    /// the accumulators stay in registers.
+    #[inline]
+    pub fn sum_of<const N: usize>(
+        &self,
+        k: usize,
+        term: impl Fn(&Pair, usize) -> [f64; N],
+    ) -> [f64; N] {
+        let mut a = [0.0; N];
+        for p in self.own(k) {
+            let t = term(p, p.j as usize);
+            for c in 0..N {
+                a[c] += t[c];
+            }
+        }
+        for p in self.others(k) {
+            let t = term(p, p.i as usize);
+            for c in 0..N {
+                a[c] += t[c];
+            }
+        }
+        a
+    }
+
     /// Calls `f(q, pair, other, sign)` for every pair q of particle `k` in a fixed order:
     /// `other` is the partner, and `sign` is +1 when k is the pair's `i` and −1 when it is `j`.
     /// The gradient seen by k is ∇_k W = F (r_k − r_other).

@@ -37,24 +37,24 @@ impl Kernel for Gaussian {
 
 /// e^x for x ≤ 0 (the Gaussian's argument), inlined: Cody-Waite reduction x = k ln 2 + r with
 /// |r| ≤ ln 2 / 2 and a degree-12 Taylor polynomial of e^r (truncation < 2e-17, evaluated
-/// by Estrin's scheme), then the
-/// exponent bits. Plain arithmetic, so the same bits on every machine; within 2 ulp of libm's
+/// by Estrin's scheme), then the exponent bits. Plain arithmetic, so the same bits on every machine; within 2 ulp of libm's
 /// `exp` (tested), several times cheaper because it is inlined into the pair loop.
 #[inline]
 pub fn exp_neg(x: f64) -> f64 {
-    if x < -700.0 {
-        return 0.0;
-    }
+    // Branch-free so that loops over many pairs vectorise: below −700 the result is flushed to 0
+    // by a select at the end.
+    let xc = x.max(-700.0);
     // fdlibm's split of ln 2: the high part has 32 trailing zero bits, so k·LN2_HI is exact.
     const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
     const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
-    // Round to nearest by the 1.5·2^52 trick (exact for |x log2 e| < 2^51; no libm call on
-    // x86-64 without SSE4.1).
+    // Round to nearest by the 1.5·2^52 trick: t's low mantissa bits hold k as an integer, so
+    // 2^k is built with integer operations only (no float-to-integer conversion).
     const SHIFT: f64 = 6_755_399_441_055_744.0;
-    let k = (x * std::f64::consts::LOG2_E + SHIFT) - SHIFT;
-    let r = (x - k * LN2_HI) - k * LN2_LO;
-    // Estrin's scheme: the same polynomial with a dependency chain of ~9 operations instead of
-    // Horner's 24, so consecutive pairs overlap in the pipeline.
+    let t = xc * std::f64::consts::LOG2_E + SHIFT;
+    let k = t - SHIFT;
+    let r = (xc - k * LN2_HI) - k * LN2_LO;
+    // Estrin's scheme: the degree-12 Taylor polynomial with a dependency chain of ~9
+    // operations instead of Horner's 24.
     const C: [f64; 13] = [
         1.0,
         1.0,
@@ -77,8 +77,11 @@ pub fn exp_neg(x: f64) -> f64 {
     let s1 = (C[4] + C[5] * r) + (C[6] + C[7] * r) * r2;
     let s2 = (C[8] + C[9] * r) + (C[10] + C[11] * r) * r2;
     let p = (s0 + s1 * r4) + (s2 + C[12] * r4) * r8;
-    // 2^k for −1022 ≤ k ≤ 0 (x ≥ −700 keeps k ≥ −1010).
-    p * f64::from_bits(((1023 + k as i64) as u64) << 52)
+    // k = bits(t) − bits(SHIFT) as a two's-complement integer (|k| ≤ 1010 < 2^51).
+    let k_int = t.to_bits().wrapping_sub(SHIFT.to_bits());
+    let scale = f64::from_bits(k_int.wrapping_add(1023) << 52);
+    let e = p * scale;
+    if x < -700.0 { 0.0 } else { e }
 }
 
 #[cfg(test)]

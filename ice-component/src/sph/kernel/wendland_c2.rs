@@ -21,10 +21,8 @@ impl Kernel for WendlandC2 {
     fn value_and_factor(&self, r2: f64, h: f64) -> (f64, f64) {
         let inv_h2 = 1.0 / (h * h);
         let q = (r2 * inv_h2).sqrt();
-        if q >= 2.0 {
-            return (0.0, 0.0);
-        }
-        let a = 1.0 - 0.5 * q;
+        // Zero beyond the support without a branch (so pair loops vectorise).
+        let a = (1.0 - 0.5 * q).max(0.0);
         let a3 = a * a * a;
         let w = 7.0 / (4.0 * std::f64::consts::PI) * inv_h2 * a3 * a * (1.0 + 2.0 * q);
         let f = -35.0 / (4.0 * std::f64::consts::PI) * inv_h2 * inv_h2 * a3;
