@@ -24,6 +24,7 @@ use crate::dynamics::rheology;
 use crate::dynamics::timestep::{Limits, limits};
 use crate::sph::density;
 use crate::sph::kernel::{Gaussian, WendlandC2};
+use crate::sph::neighbours::Drift;
 use crate::sph::{Kernel, KernelChoice, PairList, Particles};
 
 /// Why a dynamics step failed.
@@ -129,9 +130,11 @@ pub struct Dynamics {
     /// Neighbour pairs of the current sub-step.
     pub pairs: PairList,
     rebuilds: usize,
+    /// Drift since the pair list was built, measured by the last integration.
+    drift: Option<Drift>,
     vol: Vec<f64>,
     s_over_m2: Vec<[f64; 3]>,
-    samples: Vec<Option<Sample>>,
+    samples: Vec<Sample>,
     grad: Vec<[f64; 4]>,
     acc: Vec<[f64; 2]>,
 }
@@ -156,6 +159,7 @@ impl Dynamics {
             domain,
             pairs: PairList::default(),
             rebuilds: 0,
+            drift: None,
             vol: Vec::new(),
             s_over_m2: Vec::new(),
             samples: Vec::new(),
@@ -236,9 +240,15 @@ impl Dynamics {
                 d.pairs.refresh(&p.x, &p.y, &p.sml, k);
             }
         }
-        let stale = self
-            .pairs
-            .is_stale(&p.x, &p.y, &p.sml, self.kernel.support());
+        // The last integration measured the drift on its way (when no particle left since).
+        let stale = match self.drift.take() {
+            Some(d) if self.pairs.built_for() == p.len() => {
+                self.pairs.is_stale_after(&d, self.kernel.support())
+            }
+            _ => self
+                .pairs
+                .is_stale(&p.x, &p.y, &p.sml, self.kernel.support()),
+        };
         match self.params.kernel {
             KernelChoice::Gaussian { cutoff } => update(self, p, &Gaussian::new(cutoff), stale),
             KernelChoice::WendlandC2 => update(self, p, &WendlandC2, stale),
@@ -326,31 +336,42 @@ impl Dynamics {
         dt: f64,
         rep: &mut DynReport,
     ) -> Result<(), DynError> {
-        p.x.par_iter()
-            .zip(p.y.par_iter())
+        // Sample and check the forcing of every particle in one pass, before anything moves.
+        let n = p.len();
+        self.samples.resize(n, Sample::default());
+        let ok = self
+            .samples
+            .par_iter_mut()
+            .zip(p.x.par_iter().zip(p.y.par_iter()))
             .with_min_len(1024)
-            .map(|(&x, &y)| forcing.sample(x, y, t))
-            .collect_into_vec(&mut self.samples);
-        let samples = &self.samples;
-        let usable = |s: &Option<Sample>| {
-            s.is_some_and(|s| {
-                s.wind
-                    .iter()
-                    .chain(&s.current)
-                    .chain(&s.slope)
-                    .all(|c| c.is_finite())
+            .map(|(s, (&x, &y))| match forcing.sample(x, y, t) {
+                Some(f)
+                    if f.wind
+                        .iter()
+                        .chain(&f.current)
+                        .chain(&f.slope)
+                        .all(|c| c.is_finite()) =>
+                {
+                    *s = f;
+                    true
+                }
+                _ => false,
             })
-        };
-        if !samples.par_iter().with_min_len(4096).all(usable) {
-            return Err(forcing_error(p, samples));
+            .reduce(|| true, |a, b| a && b);
+        if !ok {
+            return Err(forcing_error(p, forcing, t));
         }
+        let samples = &self.samples;
         let params = &self.params;
         let domain = &self.domain;
         let acc = &self.acc;
-        let thickness = &p.thickness;
-        // (coast contacts, shortest drag time scale, any particle outside) in one reduction;
-        // counts, minima and flags do not depend on the reduction order.
-        let (contacts, tau_min, outside) = p
+        let pairs = &self.pairs;
+        let (thickness, conc, dens, stress, sml) =
+            (&p.thickness, &p.conc, &p.dens, &p.stress, &p.sml);
+        // (coast contacts, shortest drag time scale, any particle outside, every state value
+        // finite, drift of the pair list) in one reduction; counts, minima, maxima and flags do
+        // not depend on the reduction order.
+        let (contacts, tau_min, outside, finite, drift) = p
             .x
             .par_iter_mut()
             .zip(p.y.par_iter_mut())
@@ -358,8 +379,7 @@ impl Dynamics {
             .enumerate()
             .with_min_len(1024)
             .map(|(k, ((x, y), (u, v)))| {
-                // Every sample was checked above.
-                let f = samples[k].unwrap_or_default();
+                let f = samples[k];
                 let mut vel = implicit_velocity(params, [*u, *v], thickness[k], &f, acc[k], dt);
                 let (ex, ey) = (f.current[0] - vel[0], f.current[1] - vel[1]);
                 let dw = (ex * ex + ey * ey).sqrt();
@@ -367,13 +387,38 @@ impl Dynamics {
                 let mut pos = [*x, *y];
                 let contact = domain.advance(&mut pos, &mut vel, dt, params.coast_slip);
                 (*x, *y, *u, *v) = (pos[0], pos[1], vel[0], vel[1]);
-                (usize::from(contact), tau, !domain.contains(pos[0], pos[1]))
+                let finite = pos
+                    .iter()
+                    .chain(&vel)
+                    .chain(&stress[k])
+                    .all(|c| c.is_finite())
+                    && thickness[k].is_finite()
+                    && conc[k].is_finite()
+                    && dens[k].is_finite();
+                (
+                    usize::from(contact),
+                    tau,
+                    !domain.contains(pos[0], pos[1]),
+                    finite,
+                    pairs.drift_of(k, pos[0], pos[1], sml[k]),
+                )
             })
             .reduce(
-                || (0, f64::INFINITY, false),
-                |a, b| (a.0 + b.0, a.1.min(b.1), a.2 || b.2),
+                || (0, f64::INFINITY, false, true, Drift::NONE),
+                |a, b| {
+                    (
+                        a.0 + b.0,
+                        a.1.min(b.1),
+                        a.2 || b.2,
+                        a.3 && b.3,
+                        Drift::merge(a.4, b.4),
+                    )
+                },
             );
-        check_finite(p, rep.substeps)?;
+        if !finite {
+            check_finite(p, rep.substeps)?;
+        }
+        self.drift = (!outside).then_some(drift);
         rep.coast_contacts += contacts;
         rep.drag_time_scale_s = rep.drag_time_scale_s.min(tau_min);
         if outside {
@@ -387,9 +432,9 @@ impl Dynamics {
 }
 
 /// The error for the first particle whose forcing is missing or not finite.
-fn forcing_error(p: &Particles, samples: &[Option<Sample>]) -> DynError {
-    for (k, s) in samples.iter().enumerate() {
-        let Some(s) = s else {
+fn forcing_error(p: &Particles, forcing: &dyn DynForcing, t: f64) -> DynError {
+    for k in 0..p.len() {
+        let Some(s) = forcing.sample(p.x[k], p.y[k], t) else {
             return DynError::NoForcing {
                 particle: k,
                 x: p.x[k],
@@ -409,6 +454,7 @@ fn forcing_error(p: &Particles, samples: &[Option<Sample>]) -> DynError {
             };
         }
     }
+    // Unreachable unless the forcing changes its answer between two calls.
     DynError::NoForcing {
         particle: 0,
         x: f64::NAN,

@@ -157,6 +157,39 @@ pub struct PairList {
     inside: usize,
 }
 
+/// Bounding box of displacements (min x, max x, min y, max y) and the largest growth of a
+/// smoothing length since a pair list was built.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drift(pub [f64; 5]);
+
+impl Drift {
+    /// The identity of [`Drift::merge`].
+    pub const NONE: Drift = Drift([
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        0.0,
+    ]);
+
+    /// Combines two drifts (exact: minima and maxima; NaN propagates).
+    #[inline]
+    pub fn merge(a: Drift, b: Drift) -> Drift {
+        let (a, b) = (a.0, b.0);
+        let nan = a.iter().chain(&b).any(|v| v.is_nan());
+        if nan {
+            return Drift([f64::NAN; 5]);
+        }
+        Drift([
+            a[0].min(b[0]),
+            a[1].max(b[1]),
+            a[2].min(b[2]),
+            a[3].max(b[3]),
+            a[4].max(b[4]),
+        ])
+    }
+}
+
 /// Particles per parallel work item (fixed, so the work split does not depend on threads).
 const CHUNK: usize = 512;
 
@@ -288,44 +321,47 @@ impl PairList {
         if x.len() != self.built.len() {
             return true;
         }
-        // Distances change only by relative displacements, so measure displacements from the
-        // centre c of their bounding box: |Δ_i − Δ_j| ≤ |Δ_i − c| + |Δ_j − c| ≤ twice the box's
-        // half-diagonal. Minima and maxima are exact whatever the reduction order, so the
-        // decision is the same on any thread count.
-        let e = self
-            .built
-            .par_iter()
-            .enumerate()
+        let e = (0..x.len())
+            .into_par_iter()
             .with_min_len(4096)
-            .map(|(k, b)| {
-                let (dx, dy) = (x[k] - b[0], y[k] - b[1]);
-                [dx, dx, dy, dy, sml[k] - b[2]]
-            })
-            .reduce(
-                || {
-                    [
-                        f64::INFINITY,
-                        f64::NEG_INFINITY,
-                        f64::INFINITY,
-                        f64::NEG_INFINITY,
-                        0.0,
-                    ]
-                },
-                |a, b| {
-                    [
-                        a[0].min(b[0]),
-                        a[1].max(b[1]),
-                        a[2].min(b[2]),
-                        a[3].max(b[3]),
-                        a[4].max(b[4]),
-                    ]
-                },
-            );
+            .map(|k| self.drift_of(k, x[k], y[k], sml[k]))
+            .reduce(|| Drift::NONE, Drift::merge);
+        self.is_stale_after(&e, support)
+    }
+
+    /// One particle's displacement and smoothing-length growth since the build, to be merged
+    /// with [`Drift::merge`] and judged by [`PairList::is_stale_after`] (lets a pass that already
+    /// visits every particle decide staleness on the way). Indices beyond the build give a drift
+    /// that makes the list stale.
+    #[inline]
+    pub fn drift_of(&self, k: usize, x: f64, y: f64, sml: f64) -> Drift {
+        match self.built.get(k) {
+            Some(b) => {
+                let (dx, dy) = (x - b[0], y - b[1]);
+                Drift([dx, dx, dy, dy, sml - b[2]])
+            }
+            None => Drift([f64::NAN; 5]),
+        }
+    }
+
+    /// The decision of [`PairList::is_stale`] from the merged drift of every particle.
+    ///
+    /// Distances change only by relative displacements, so displacements are measured from the
+    /// centre c of their bounding box: |Δ_i − Δ_j| ≤ |Δ_i − c| + |Δ_j − c| ≤ twice the box's
+    /// half-diagonal. Minima and maxima are exact whatever the reduction order, so the decision
+    /// is the same on any thread count.
+    pub fn is_stale_after(&self, e: &Drift, support: f64) -> bool {
+        let e = &e.0;
         let (hx, hy) = (0.5 * (e[1] - e[0]), 0.5 * (e[3] - e[2]));
         let (d2, dh) = (hx * hx + hy * hy, e[4]);
         // NaN positions make the list stale (and are caught at the chokepoint).
         let reach = 2.0 * d2.sqrt() + support * dh;
         reach.is_nan() || reach >= self.skin
+    }
+
+    /// Particles the list was built for.
+    pub fn built_for(&self) -> usize {
+        self.built.len()
     }
 
     /// Re-evaluates every stored pair at the current positions and smoothing lengths.
