@@ -6,34 +6,20 @@ use std::time::Duration;
 
 use ice_component::scene::SceneError;
 use ice_component::scene::column::{parse_column_scene, parse_weather_csv};
-use seaice_tests::{Proc, unique_run_id};
+use seaice_tests::unique_run_id;
 
-const SEAICE: &str = env!("CARGO_BIN_EXE_seaice");
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+mod common;
+use common::{repo, run_scene_to};
 
 /// Runs `seaice run scenes/<scene> --out <tmp>` and returns the output folder and the CSV rows
 /// (header first).
 fn run_scene(scene: &str) -> (PathBuf, Vec<Vec<String>>) {
     let out = std::env::temp_dir().join(unique_run_id(scene.trim_end_matches(".toml")));
-    let scene = repo().join("scenes").join(scene);
-    let mut p = Proc::spawn(
-        SEAICE,
-        &[
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-    )
-    .unwrap();
-    let (status, lines) = p.wait_exit(Duration::from_secs(120));
-    assert!(status.success(), "{}", lines.join("\n"));
+    run_scene_to(
+        &repo().join("scenes").join(scene),
+        &out,
+        Duration::from_secs(120),
+    );
     let csv = std::fs::read_to_string(out.join("column.csv")).unwrap();
     let rows = csv
         .lines()

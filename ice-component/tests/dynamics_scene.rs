@@ -2,7 +2,7 @@
 //! NetCDF snapshots and a PNG; the run conserves mass, keeps every particle off the land and is
 //! bit-identical on 1 and 2 threads; bad scenes and mask files give errors naming the problem.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 use ice_component::driver::dynamics::run_dynamics;
@@ -12,12 +12,8 @@ use seaice_tests::{Proc, unique_run_id};
 
 const SEAICE: &str = env!("CARGO_BIN_EXE_seaice");
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+mod common;
+use common::{repo, run_scene_to, with_threads};
 
 fn scene_path() -> PathBuf {
     repo().join("scenes").join("liaodong-dynamics.toml")
@@ -35,18 +31,7 @@ fn parse(text: &str) -> Result<DynScene, String> {
 fn liaodong_scene_runs_and_writes_netcdf_and_png() {
     let out = std::env::temp_dir().join(unique_run_id("liaodong-dynamics"));
     let scene = scene_path();
-    let mut p = Proc::spawn(
-        SEAICE,
-        &[
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-    )
-    .unwrap();
-    let (status, lines) = p.wait_exit(Duration::from_secs(300));
-    assert!(status.success(), "{}", lines.join("\n"));
+    run_scene_to(&scene, &out, Duration::from_secs(300));
     let mut reader = netcdf3::FileReader::open(out.join("dynamics.nc")).unwrap();
     let ds = reader.data_set();
     let (nt, ny, nx) = (
@@ -116,11 +101,7 @@ fn liaodong_scene_runs_and_writes_netcdf_and_png() {
 fn liaodong_particles_stay_at_sea_and_runs_are_bit_identical() {
     let text = scene_text().replace("duration_h = 24", "duration_h = 6");
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        with_threads(threads, || {
             let scene = parse(&text).unwrap();
             let r = run_dynamics(&scene).unwrap();
             (scene, r)

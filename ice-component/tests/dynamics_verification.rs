@@ -10,6 +10,8 @@ use ice_component::pipeline::Dynamics;
 use ice_component::sph::Particles;
 use ice_component::sph::density::initialise;
 
+mod common;
+
 /// A square patch of nx × ny particles of spacing `d` m, thickness h, concentration n.
 fn patch(nx: usize, ny: usize, d: f64, h: f64, n: f64, p: &DynParams) -> Particles {
     patch_sml(nx, ny, d, 1.0, h, n, p)
@@ -361,11 +363,7 @@ fn pile_up_against_a_wall_is_conservative_bounded_and_steady() {
 #[test]
 fn one_and_two_threads_give_identical_bits() {
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        common::with_threads(threads, || {
             let params = DynParams::default();
             let mut parts = patch(40, 30, 1000.0, 0.2, 0.95, &params);
             let mut rng = 3u64;

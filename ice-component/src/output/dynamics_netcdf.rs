@@ -17,15 +17,7 @@ pub fn write_dynamics_netcdf(
     scene: &DynScene,
     run: &DynRun,
 ) -> Result<(), NetcdfError> {
-    let p = path.display().to_string();
-    let err = |what: &'static str| {
-        let p = p.clone();
-        move |e: &dyn std::fmt::Debug| NetcdfError {
-            path: p.clone(),
-            what,
-            message: format!("{e:?}"),
-        }
-    };
+    let err = NetcdfError::at(path);
     let g = scene.grid;
     let nt = run.snapshots.len();
     let mut ds = DataSet::new();

@@ -24,6 +24,24 @@ pub struct NetcdfError {
     pub message: String,
 }
 
+/// Turns a writer's error into a [`NetcdfError`] of one stage.
+pub(crate) type ErrorOf = Box<dyn Fn(&dyn std::fmt::Debug) -> NetcdfError>;
+
+impl NetcdfError {
+    /// A maker of errors about `path`: `at(path)(stage)(cause)`.
+    pub(crate) fn at(path: &Path) -> impl Fn(&'static str) -> ErrorOf {
+        let p = path.display().to_string();
+        move |what| {
+            let p = p.clone();
+            Box::new(move |e| NetcdfError {
+                path: p.clone(),
+                what,
+                message: format!("{e:?}"),
+            })
+        }
+    }
+}
+
 type FluxGetter = fn(&Fluxes) -> f64;
 
 /// The NetCDF default fill value of doubles (NaN as a fill value would be the CF-friendlier
@@ -131,15 +149,7 @@ pub fn write_column_netcdf(
     scene: &ColumnScene,
     records: &[Record],
 ) -> Result<(), NetcdfError> {
-    let p = path.display().to_string();
-    let err = |what: &'static str| {
-        let p = p.clone();
-        move |e: &dyn std::fmt::Debug| NetcdfError {
-            path: p.clone(),
-            what,
-            message: format!("{e:?}"),
-        }
-    };
+    let err = NetcdfError::at(path);
     let nt = records.len();
     let nl = scene.params.layers.max(1);
     let mut ds = DataSet::new();

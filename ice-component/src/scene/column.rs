@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::time::parse_utc;
-use super::{Ctx, SceneError};
+use super::{Ctx, RawHeader, SceneError, Timing, read_scene, timing};
 use crate::thermo::column::ColumnForcing;
 use crate::thermo::params::{
     Albedo, LatentHeat, Longwave, Salinity, SurfaceTemperature, ThermoParams,
@@ -21,18 +21,6 @@ struct RawScene {
     #[serde(default)]
     physics: RawPhysics,
     forcing: RawForcing,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawHeader {
-    name: String,
-    kind: String,
-    start: String,
-    duration_h: f64,
-    dt_s: f64,
-    output_interval_s: Option<f64>,
-    description: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -235,10 +223,7 @@ impl ColumnScene {
 
 /// Reads and validates a column scene file (the forcing CSV path is relative to the scene).
 pub fn load_column_scene(path: &Path) -> Result<ColumnScene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = read_scene(path)?;
     parse_column_scene(&text, path)
 }
 
@@ -249,38 +234,18 @@ pub fn parse_column_scene(text: &str, path: &Path) -> Result<ColumnScene, SceneE
         message: e.to_string(),
     })?;
     let c = Ctx { path };
-    if raw.scene.kind != "column" {
-        return Err(c.field(
-            "scene.kind",
-            &raw.scene.kind,
-            "this reader takes \"column\" scenes (\"dynamics\" scenes have their own)",
-        ));
-    }
-    let start_s =
-        parse_utc(&raw.scene.start).map_err(|e| c.field("scene.start", &raw.scene.start, &e))?;
-    let duration_s = c.range(
-        "scene.duration_h",
-        raw.scene.duration_h,
-        1e-6,
-        24.0 * 366.0,
-        "h",
-    )? * 3600.0;
-    let dt_s = c.range("scene.dt_s", raw.scene.dt_s, 1e-3, 86_400.0, "s")?;
-    let output_interval_s = c.range(
-        "scene.output_interval_s",
-        raw.scene.output_interval_s.unwrap_or(3600.0),
+    let Timing {
+        start_s,
+        duration_s,
         dt_s,
-        duration_s.max(dt_s),
-        "s",
+        output_interval_s,
+    } = timing(
+        &c,
+        &raw.scene,
+        "column",
+        " (\"dynamics\" scenes have their own)",
+        3600.0,
     )?;
-    let ratio = output_interval_s / dt_s;
-    if (ratio - ratio.round()).abs() > 1e-9 {
-        return Err(c.field(
-            "scene.output_interval_s",
-            output_interval_s,
-            &format!("must be a whole multiple of dt_s = {dt_s}"),
-        ));
-    }
     let lon_deg = c.range(
         "location.lon_deg",
         raw.location.lon_deg,

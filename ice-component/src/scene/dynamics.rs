@@ -11,8 +11,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::grid_file::{read_coastline, read_grid};
-use super::time::parse_utc;
-use super::{Ctx, SceneError};
+use super::{Ctx, RawHeader, SceneError, Timing, read_scene, timing};
 use crate::dynamics::boundary::{Domain, LandMask};
 use crate::dynamics::forcing::Tidal;
 use crate::dynamics::geo::LocalProjection;
@@ -33,18 +32,6 @@ struct RawScene {
     output: RawOutput,
     #[serde(default)]
     physics: RawPhysics,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawHeader {
-    name: String,
-    kind: String,
-    start: String,
-    duration_h: f64,
-    dt_s: f64,
-    output_interval_s: Option<f64>,
-    description: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -157,10 +144,7 @@ pub struct DynScene {
 
 /// Reads and validates a dynamics scene (mask and coastline paths are relative to the scene).
 pub fn load_dynamics_scene(path: &Path) -> Result<DynScene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = read_scene(path)?;
     parse_dynamics_scene(&text, path)
 }
 
@@ -171,38 +155,12 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
         message: e.to_string(),
     })?;
     let c = Ctx { path };
-    if raw.scene.kind != "dynamics" {
-        return Err(c.field(
-            "scene.kind",
-            &raw.scene.kind,
-            "this reader takes \"dynamics\" scenes",
-        ));
-    }
-    let start_s =
-        parse_utc(&raw.scene.start).map_err(|e| c.field("scene.start", &raw.scene.start, &e))?;
-    let duration_s = c.range(
-        "scene.duration_h",
-        raw.scene.duration_h,
-        1e-6,
-        24.0 * 366.0,
-        "h",
-    )? * 3600.0;
-    let dt_s = c.range("scene.dt_s", raw.scene.dt_s, 1e-3, 86_400.0, "s")?;
-    let output_interval_s = c.range(
-        "scene.output_interval_s",
-        raw.scene.output_interval_s.unwrap_or(3.0 * 3600.0),
+    let Timing {
+        start_s,
+        duration_s,
         dt_s,
-        duration_s.max(dt_s),
-        "s",
-    )?;
-    let ratio = output_interval_s / dt_s;
-    if (ratio - ratio.round()).abs() > 1e-9 {
-        return Err(c.field(
-            "scene.output_interval_s",
-            output_interval_s,
-            &format!("must be a whole multiple of dt_s = {dt_s}"),
-        ));
-    }
+        output_interval_s,
+    } = timing(&c, &raw.scene, "dynamics", "", 3.0 * 3600.0)?;
     let params = physics(
         &c,
         raw.physics,

@@ -55,6 +55,77 @@ pub enum SceneError {
     },
 }
 
+/// The `[scene]` table every scene file starts with.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawHeader {
+    pub(crate) name: String,
+    pub(crate) kind: String,
+    pub(crate) start: String,
+    pub(crate) duration_h: f64,
+    pub(crate) dt_s: f64,
+    pub(crate) output_interval_s: Option<f64>,
+    pub(crate) description: Option<String>,
+}
+
+/// The validated timing of a scene, s (start since 1970-01-01 UTC).
+pub(crate) struct Timing {
+    pub(crate) start_s: f64,
+    pub(crate) duration_s: f64,
+    pub(crate) dt_s: f64,
+    pub(crate) output_interval_s: f64,
+}
+
+/// Reads a scene file.
+pub(crate) fn read_scene(path: &std::path::Path) -> Result<String, SceneError> {
+    std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Checks the header's kind and timing: `kind` is what the calling reader takes,
+/// `default_interval_s` the output interval when none is given.
+pub(crate) fn timing(
+    c: &Ctx<'_>,
+    h: &RawHeader,
+    kind: &str,
+    other_readers: &str,
+    default_interval_s: f64,
+) -> Result<Timing, SceneError> {
+    if h.kind != kind {
+        return Err(c.field(
+            "scene.kind",
+            &h.kind,
+            &format!("this reader takes \"{kind}\" scenes{other_readers}"),
+        ));
+    }
+    let start_s = time::parse_utc(&h.start).map_err(|e| c.field("scene.start", &h.start, &e))?;
+    let duration_s = c.range("scene.duration_h", h.duration_h, 1e-6, 24.0 * 366.0, "h")? * 3600.0;
+    let dt_s = c.range("scene.dt_s", h.dt_s, 1e-3, 86_400.0, "s")?;
+    let output_interval_s = c.range(
+        "scene.output_interval_s",
+        h.output_interval_s.unwrap_or(default_interval_s),
+        dt_s,
+        duration_s.max(dt_s),
+        "s",
+    )?;
+    let ratio = output_interval_s / dt_s;
+    if (ratio - ratio.round()).abs() > 1e-9 {
+        return Err(c.field(
+            "scene.output_interval_s",
+            output_interval_s,
+            &format!("must be a whole multiple of dt_s = {dt_s}"),
+        ));
+    }
+    Ok(Timing {
+        start_s,
+        duration_s,
+        dt_s,
+        output_interval_s,
+    })
+}
+
 /// Names the scene file in errors about its fields.
 pub(crate) struct Ctx<'a> {
     pub(crate) path: &'a std::path::Path,

@@ -1,8 +1,46 @@
-//! Shared inputs of the column-physics tests.
+//! Shared inputs and helpers of the ice-component tests.
 
 #![allow(dead_code)]
 
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
 use ice_component::thermo::column::ColumnForcing;
+use seaice_tests::Proc;
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("ice-component lives in the workspace")
+        .to_path_buf()
+}
+
+/// Runs `seaice run <scene> --out <out>`, requires success within `timeout`, returns its output.
+pub fn run_scene_to(scene: &Path, out: &Path, timeout: Duration) -> Vec<String> {
+    let mut p = Proc::spawn(
+        env!("CARGO_BIN_EXE_seaice"),
+        &[
+            "run",
+            scene.to_str().expect("UTF-8 path"),
+            "--out",
+            out.to_str().expect("UTF-8 path"),
+        ],
+    )
+    .expect("seaice starts");
+    let (status, lines) = p.wait_exit(timeout);
+    assert!(status.success(), "{}", lines.join("\n"));
+    lines
+}
+
+/// Runs `f` on a rayon pool of `threads` threads.
+pub fn with_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool")
+        .install(f)
+}
 
 /// 2000-01-24T00:40:00Z (08:40 Beijing time), the JZ20-2 case start.
 pub const CASE: f64 = 948_674_400.0;
