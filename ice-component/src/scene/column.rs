@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::time::parse_utc;
-use super::{Ctx, RawHeader, SceneError, Timing, read_scene, timing};
+use super::{Ctx, RawHeader, SceneError, Timing, parse_toml, read_scene, timing};
 use crate::thermo::column::ColumnForcing;
 use crate::thermo::params::{
     Albedo, LatentHeat, Longwave, Salinity, SurfaceTemperature, ThermoParams,
@@ -229,10 +229,7 @@ pub fn load_column_scene(path: &Path) -> Result<ColumnScene, SceneError> {
 
 /// Parses and validates scene text; `path` names it in errors and anchors relative files.
 pub fn parse_column_scene(text: &str, path: &Path) -> Result<ColumnScene, SceneError> {
-    let raw: RawScene = toml::from_str(text).map_err(|e| SceneError::Toml {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    let raw: RawScene = parse_toml(text, path)?;
     let c = Ctx { path };
     let Timing {
         start_s,

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::grid_file::{read_coastline, read_grid};
-use super::{Ctx, RawHeader, SceneError, Timing, read_scene, timing};
+use super::{Ctx, RawHeader, SceneError, Timing, parse_toml, read_scene, timing};
 use crate::dynamics::boundary::{Domain, LandMask};
 use crate::dynamics::forcing::Tidal;
 use crate::dynamics::geo::LocalProjection;
@@ -150,10 +150,7 @@ pub fn load_dynamics_scene(path: &Path) -> Result<DynScene, SceneError> {
 
 /// Parses and validates scene text; `path` names it and anchors relative files.
 pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneError> {
-    let raw: RawScene = toml::from_str(text).map_err(|e| SceneError::Toml {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    let raw: RawScene = parse_toml(text, path)?;
     let c = Ctx { path };
     let Timing {
         start_s,

@@ -76,6 +76,17 @@ pub(crate) struct Timing {
     pub(crate) output_interval_s: f64,
 }
 
+/// Parses scene text into its raw form; errors carry the parser's line and column.
+pub(crate) fn parse_toml<T: serde::de::DeserializeOwned>(
+    text: &str,
+    path: &std::path::Path,
+) -> Result<T, SceneError> {
+    toml::from_str(text).map_err(|e| SceneError::Toml {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
 /// Reads a scene file.
 pub(crate) fn read_scene(path: &std::path::Path) -> Result<String, SceneError> {
     std::fs::read_to_string(path).map_err(|source| SceneError::Read {
