@@ -262,30 +262,25 @@ impl Dynamics {
 
     /// Stage 2: mass density, concentration and thickness, smoothing length.
     pub fn density(&mut self, p: &mut Particles) {
-        let q = &self.params;
-        let (rho, n_max, ratio, relax) = (q.rho_ice, q.n_max, q.sml_ratio_max, q.sml_relaxation);
-        match q.kernel {
-            KernelChoice::Gaussian { cutoff } => density::update(
-                p,
-                &self.pairs,
-                &Gaussian::new(cutoff),
-                rho,
-                n_max,
-                ratio,
-                relax,
-                &mut self.vol,
-            ),
-            KernelChoice::WendlandC2 => density::update(
-                p,
-                &self.pairs,
-                &WendlandC2,
-                rho,
-                n_max,
-                ratio,
-                relax,
-                &mut self.vol,
-            ),
+        match self.params.kernel {
+            KernelChoice::Gaussian { cutoff } => self.density_with(p, &Gaussian::new(cutoff)),
+            KernelChoice::WendlandC2 => self.density_with(p, &WendlandC2),
         }
+    }
+
+    /// [`Dynamics::density`] with the concrete kernel (so it inlines into the pair sums).
+    fn density_with<K: Kernel>(&mut self, p: &mut Particles, kernel: &K) {
+        let q = &self.params;
+        density::update(
+            p,
+            &self.pairs,
+            kernel,
+            q.rho_ice,
+            q.n_max,
+            q.sml_ratio_max,
+            q.sml_relaxation,
+            &mut self.vol,
+        );
     }
 
     /// Stage 3: the time-step limits.

@@ -100,20 +100,18 @@ fn lattice_sums_reproduce_constant_and_linear_fields() {
             "{name}: M/M0 = {}",
             p.dens[centre] / m0
         );
-        let (mut interp, mut gx, mut gy) = (
-            p.mass[centre] / p.dens[centre]
-                * f(p.x[centre], p.y[centre])
-                * k.self_value(p.sml[centre]),
-            0.0,
-            0.0,
-        );
-        pairs.for_each_of(centre, |_, pair, o, _| {
+        let (xc, yc) = (p.x[centre], p.y[centre]);
+        let [sum, gx, gy] = pairs.sum_of(centre, |pair, o| {
             let vol = p.mass[o] / p.dens[o];
-            interp += vol * f(p.x[o], p.y[o]) * pair.w;
-            let df = f(p.x[o], p.y[o]) - f(p.x[centre], p.y[centre]);
-            gx += vol * df * pair.f * (p.x[centre] - p.x[o]);
-            gy += vol * df * pair.f * (p.y[centre] - p.y[o]);
+            let df = f(p.x[o], p.y[o]) - f(xc, yc);
+            [
+                vol * f(p.x[o], p.y[o]) * pair.w,
+                vol * df * pair.f * (xc - p.x[o]),
+                vol * df * pair.f * (yc - p.y[o]),
+            ]
         });
+        let interp =
+            p.mass[centre] / p.dens[centre] * f(xc, yc) * k.self_value(p.sml[centre]) + sum;
         let exact = f(p.x[centre], p.y[centre]);
         assert!(
             (interp / (exact * kept) - 1.0).abs() < tol,

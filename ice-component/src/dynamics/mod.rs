@@ -10,7 +10,7 @@
 //! - [`timestep`]: elastic, viscous and advective limits;
 //! - [`boundary`]: coasts from a land mask, open boundaries with outflow.
 //!
-//! The stages are chained in order by [`crate::pipeline::step`].
+//! The stages are chained in order by [`crate::pipeline::Dynamics::step`].
 
 pub mod boundary;
 pub mod drag;

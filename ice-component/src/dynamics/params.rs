@@ -1,7 +1,7 @@
 //! Parameters of the SPH dynamics: every constant of eq. 14 and of the VEP rheology
 //! (PHYSICS.md §2) with its unit and default, plus the numerical choices. Defaults are the
 //! paper's Table 1 where it gives them; the rheology coefficients are starting values marked
-//! [unsure] in PHYSICS.md (Ji, Yue & Yao 2002; Ji et al. 2005 were not available to confirm them).
+//! \[unsure\] in PHYSICS.md (Ji, Yue & Yao 2002; Ji et al. 2005 were not available to confirm them).
 
 use crate::sph::KernelChoice;
 
@@ -55,7 +55,7 @@ pub struct DynParams {
     pub sml_ratio_max: f64,
     /// Relaxation θ of the smoothing-length update toward eq. 7 per sub-step (1: eq. 7
     /// literally, which is unstable at ice edges; default 0.25, see
-    /// [`crate::sph::density::smoothing_length`]).
+    /// [`crate::sph::density::update`]).
     pub sml_relaxation: f64,
     /// Skin of the neighbour list in units of the smallest smoothing length: pairs up to
     /// support·h + skin are kept, and the list is rebuilt only when particles have moved

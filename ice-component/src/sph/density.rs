@@ -16,18 +16,9 @@ pub fn mass_density(p: &mut Particles, pairs: &PairList, kernel: &dyn Kernel) {
     });
 }
 
-/// Eq. 16-17: N = M/(ρ_i h); where N would exceed `n_max` it is capped and the thickness grows
-/// to M/(ρ_i N_max) (ridging: the particle keeps that thickness).
-pub fn concentration_and_thickness(p: &mut Particles, rho_ice: f64, n_max: f64) {
-    let dens = &p.dens;
-    p.conc
-        .par_iter_mut()
-        .zip(p.thickness.par_iter_mut())
-        .enumerate()
-        .for_each(|(k, (n, h))| (*n, *h) = capped(dens[k], *h, rho_ice, n_max));
-}
-
-/// (N, h) of eq. 16-17 for mass density `m` and thickness `h`.
+/// (N, h) of eq. 16-17 for mass density `m` and thickness `h`: N = M/(ρ_i h); where N would
+/// exceed `n_max` it is capped and the thickness grows to M/(ρ_i N_max) (ridging: the particle
+/// keeps that thickness).
 #[inline]
 fn capped(m: f64, h: f64, rho_ice: f64, n_max: f64) -> (f64, f64) {
     let n_free = m / (rho_ice * h);
@@ -38,21 +29,14 @@ fn capped(m: f64, h: f64, rho_ice: f64, n_max: f64) -> (f64, f64) {
     }
 }
 
-/// Eq. 7 in 2-D: h_i → h0_i (M0_i/M_i)^{1/2}, held within [h0/r, h0·r] for r = `ratio_max`
-/// (an isolated particle would otherwise grow its smoothing length without bound), and
+/// The smoothing length after one update of eq. 7 in 2-D: h_i → h0_i (M0_i/M_i)^{1/2}, held
+/// within [h0/r, h0·r] for r = `ratio_max` (an isolated particle would otherwise grow its
+/// smoothing length without bound), and
 /// relaxed toward that target by the factor `relax` per update (geometric mean:
 /// h ← h^{1−θ} target^θ). θ = 1 is eq. 7 literally; at the edge of the ice cover M depends
 /// on h strongly enough (d ln M/d ln h up to ≈ +6 for a corner particle) that the literal
 /// lagged update oscillates with growing amplitude, while θ ≤ 0.25 is stable for
 /// d ln M/d ln h < 14.
-pub fn smoothing_length(p: &mut Particles, ratio_max: f64, relax: f64) {
-    let (dens, dens0, sml0) = (&p.dens, &p.dens0, &p.sml0);
-    p.sml.par_iter_mut().enumerate().for_each(|(k, h)| {
-        *h = relaxed_sml(*h, sml0[k], dens0[k], dens[k], ratio_max, relax);
-    });
-}
-
-/// The smoothing length after one relaxed eq. 7 update.
 #[inline]
 fn relaxed_sml(h: f64, h0: f64, m0: f64, m: f64, ratio_max: f64, relax: f64) -> f64 {
     let target = h0 * (m0 / m).sqrt().clamp(1.0 / ratio_max, ratio_max);
@@ -71,7 +55,7 @@ fn relaxed_sml(h: f64, h0: f64, m0: f64, m: f64, ratio_max: f64, relax: f64) -> 
 
 /// The density stage in one pass per particle (each of these depends only on the particle's
 /// own M once the pair sums are done): M (eq. 15), N and h (eq. 16-17), the smoothing length
-/// (eq. 7, relaxed) and the particle volume m/M into `vol`.
+/// (eq. 7, relaxed: `DynParams::sml_relaxation`) and the particle volume m/M into `vol`.
 #[allow(clippy::too_many_arguments)] // the stage's constants, each a parameter
 pub fn update<K: Kernel + ?Sized>(
     p: &mut Particles,

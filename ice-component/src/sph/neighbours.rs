@@ -202,21 +202,13 @@ fn refresh_chunk<K: Kernel + ?Sized>(
     y: &[f64],
     sml: &[f64],
     kernel: &K,
-    support: f64,
 ) -> usize {
     let mut inside = 0;
     for p in chunk {
         let (i, j) = (p.i as usize, p.j as usize);
         let (dx, dy) = (x[i] - x[j], y[i] - y[j]);
-        let r2 = dx * dx + dy * dy;
-        let h = 0.5 * (sml[i] + sml[j]);
-        let reach = support * h;
-        (p.w, p.f) = if r2 < reach * reach {
-            inside += 1;
-            kernel.value_and_factor(r2, h)
-        } else {
-            (0.0, 0.0)
-        };
+        (p.w, p.f) = evaluate(kernel, dx * dx + dy * dy, 0.5 * (sml[i] + sml[j]));
+        inside += usize::from(p.w > 0.0);
     }
     inside
 }
@@ -366,11 +358,10 @@ impl PairList {
 
     /// Re-evaluates every stored pair at the current positions and smoothing lengths.
     pub fn refresh<K: Kernel + ?Sized>(&mut self, x: &[f64], y: &[f64], sml: &[f64], kernel: &K) {
-        let support = kernel.support();
         self.inside = self
             .pairs
             .par_chunks_mut(4096)
-            .map(|chunk| refresh_chunk(chunk, x, y, sml, kernel, support))
+            .map(|chunk| refresh_chunk(chunk, x, y, sml, kernel))
             .sum();
     }
 
@@ -426,20 +417,5 @@ impl PairList {
             }
         }
         a
-    }
-
-    /// Calls `f(q, pair, other, sign)` for every pair q of particle `k` in a fixed order:
-    /// `other` is the partner, and `sign` is +1 when k is the pair's `i` and −1 when it is `j`.
-    /// The gradient seen by k is ∇_k W = F (r_k − r_other).
-    #[inline]
-    pub fn for_each_of(&self, k: usize, mut f: impl FnMut(usize, &Pair, usize, f64)) {
-        let (a, b) = (self.own[k] as usize, self.own[k + 1] as usize);
-        for (q, p) in self.pairs[a..b].iter().enumerate() {
-            f(a + q, p, p.j as usize, 1.0);
-        }
-        for &q in &self.rev[self.rev_start[k] as usize..self.rev_start[k + 1] as usize] {
-            let p = &self.pairs[q as usize];
-            f(q as usize, p, p.i as usize, -1.0);
-        }
     }
 }
