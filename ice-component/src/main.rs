@@ -39,7 +39,7 @@ struct Bus {
     /// Transport: iceoryx2 (shared memory, one host; default) or zenoh (TCP, many hosts).
     #[arg(long, default_value = "iceoryx2")]
     transport: Backend,
-    /// Run id (default: seaice-<pid>). Topics are seaice/<run>/<component>/<stream>.
+    /// Run id (default: `seaice-<pid>`). Topics are `seaice/<run>/<component>/<stream>`.
     #[arg(long)]
     run_id: Option<RunId>,
     /// zenoh: endpoints to listen on (default: an ephemeral loopback port).

@@ -5,7 +5,7 @@
 //! - [`turbulent`]: sensible and latent heat (eq. 12);
 //! - [`enthalpy`]: brine-pocket enthalpy, heat capacity, conductivity;
 //! - [`conduction`]: the implicit, energy-conserving N-layer solve (eq. 13);
-//! - [`column`]: state, forcing, growth and melt (eq. 18-20), energy budget.
+//! - [`column`](mod@column): state, forcing, growth and melt (eq. 18-20), energy budget.
 
 pub mod column;
 pub mod conduction;
