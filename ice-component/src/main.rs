@@ -87,7 +87,7 @@ enum Cmd {
     Run {
         /// Scene file (TOML), e.g. scenes/jz20-2-column.toml.
         scene: Option<PathBuf>,
-        /// Output folder (default: out/<scene name>).
+        /// Output folder (default: `out/<scene file stem>`).
         #[arg(long)]
         out: Option<PathBuf>,
         #[command(flatten)]
