@@ -10,7 +10,8 @@
 //! 3h: ≈ 14 unordered pairs per particle), jittered by ±10 %, with random velocities of
 //! ±0.1 m/s, under a 12 m/s wind and a 0.2 m/s current, at concentration 0.95 so the ice is
 //! stressed. Each step is one sub-step of 30 s (below every stability limit), timed stage by
-//! stage in the order `Dynamics::step` runs them. A pair-step is one unordered neighbour pair
+//! stage in the order `Dynamics::step` runs them (the velocity gradient and the stress update
+//! share one sweep, so they are timed together). A pair-step is one unordered neighbour pair
 //! within the cutoff in one step.
 
 use std::time::Instant;
@@ -47,12 +48,11 @@ fn particles(n: usize, p: &DynParams) -> Particles {
     parts
 }
 
-const STAGES: [&str; 7] = [
-    "neighbours",
-    "density",
+const STAGES: [&str; 6] = [
+    "neighbour list",
+    "kernel + density",
     "limits",
-    "velocity gradient",
-    "stress",
+    "velocity gradient + stress",
     "force",
     "integrate",
 ];
@@ -65,7 +65,7 @@ struct Result {
     pairs: usize,
     rebuilds: usize,
     seconds: f64,
-    stage: [f64; 7],
+    stage: [f64; 6],
 }
 
 fn bench(n: usize, threads: usize) -> Result {
@@ -86,7 +86,7 @@ fn bench(n: usize, threads: usize) -> Result {
         let steps = (3_000_000 / n).clamp(3, 200);
         // One warm-up step (allocations, page faults).
         d.step(&mut p, &f, 0.0, dt).expect("step");
-        let mut stage = [0.0; 7];
+        let mut stage = [0.0; 6];
         let mut pairs = 0;
         let rebuilds0 = d.rebuilds();
         let t_all = Instant::now();
@@ -104,16 +104,14 @@ fn bench(n: usize, threads: usize) -> Result {
             let lim = d.limits(&p);
             assert!(lim.governing().1 >= dt, "bench step above a limit");
             lap(2, &mut t);
-            d.velocity_gradient(&p);
+            d.velocity_gradient_and_stress(&mut p, dt);
             lap(3, &mut t);
-            d.stress(&mut p, dt);
-            lap(4, &mut t);
             d.force(&p);
-            lap(5, &mut t);
+            lap(4, &mut t);
             rep.substeps = 1;
             d.integrate(&mut p, &f, (s + 1) as f64 * dt, dt, &mut rep)
                 .expect("integrate");
-            lap(6, &mut t);
+            lap(5, &mut t);
             pairs += d.pairs.inside();
         }
         let seconds = t_all.elapsed().as_secs_f64();

@@ -1,14 +1,20 @@
 //! One readable step of the dynamics, its stages in order (salva/rapier style):
 //!
-//! 1. neighbours — cell list and once-per-pair kernel values ([`crate::sph::neighbours`]);
-//! 2. density — M (eq. 15), N and h (eq. 16-17), smoothing length (eq. 7) ([`crate::sph::density`]);
+//! 1. neighbours — the pair list with kernel values once per pair, rebuilt from a cell list
+//!    when its skin is used up ([`crate::sph::neighbours`]);
+//! 2. density — M (eq. 15), N and h (eq. 16-17), smoothing length (eq. 7)
+//!    ([`crate::sph::density`]);
 //! 3. time-step control — elastic, viscous and advective limits; sub-cycling
 //!    ([`crate::dynamics::timestep`]);
-//! 4. velocity gradient ([`crate::dynamics::momentum`]);
+//! 4. velocity gradient ([`crate::dynamics::momentum`]), and in the same sweep
 //! 5. stress — VEP update with yield ([`crate::dynamics::rheology`]);
 //! 6. force — internal stress divergence ([`crate::dynamics::momentum`]);
 //! 7. integrate — wind, implicit water drag and Coriolis, tilt; positions; coasts and open
 //!    boundaries ([`crate::dynamics::drag`], [`crate::dynamics::boundary`]).
+//!
+//! Stages 2, 4-5 and 6 are sweeps over the pairs ([`crate::sph::sweep`]): each pair's
+//! interaction is computed once for both particles, in an order that does not depend on the
+//! number of threads.
 //!
 //! NaN and infinities are caught after each sub-step and reported with the particle and the
 //! quantity (a chokepoint, as in salva); nothing here prints, reads files or stops the program.
@@ -18,14 +24,16 @@ use rayon::prelude::*;
 use crate::dynamics::boundary::Domain;
 use crate::dynamics::drag::implicit_velocity;
 use crate::dynamics::forcing::{DynForcing, Sample};
-use crate::dynamics::momentum::{internal_acceleration, stress_over_m2, velocity_gradient};
+use crate::dynamics::momentum::{
+    Kinematics, internal_acceleration, stress_over_m2, velocity_gradient_sweep,
+};
 use crate::dynamics::params::{DynParamError, DynParams};
 use crate::dynamics::rheology;
 use crate::dynamics::timestep::{Limits, limits};
-use crate::sph::density;
+use crate::sph::density::{self, DensityParams, DensityScratch};
 use crate::sph::kernel::{Gaussian, WendlandC2};
 use crate::sph::neighbours::Drift;
-use crate::sph::{Kernel, KernelChoice, PairList, Particles};
+use crate::sph::{Kernel, KernelChoice, PairList, Particles, sweep};
 
 /// Why a dynamics step failed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -133,10 +141,12 @@ pub struct Dynamics {
     /// Drift since the pair list was built, measured by the last integration.
     drift: Option<Drift>,
     vol: Vec<f64>,
+    density: DensityScratch,
     s_over_m2: Vec<[f64; 3]>,
     samples: Vec<Sample>,
     grad: Vec<[f64; 4]>,
     acc: Vec<[f64; 2]>,
+    acc_scratch: Vec<[f64; 2]>,
 }
 
 impl std::fmt::Debug for Dynamics {
@@ -161,10 +171,12 @@ impl Dynamics {
             rebuilds: 0,
             drift: None,
             vol: Vec::new(),
+            density: DensityScratch::default(),
             s_over_m2: Vec::new(),
             samples: Vec::new(),
             grad: Vec::new(),
             acc: Vec::new(),
+            acc_scratch: Vec::new(),
         })
     }
 
@@ -216,8 +228,7 @@ impl Dynamics {
                 rep.limit_s = max_dt;
             }
             rep.pair_steps += self.pairs.inside();
-            self.velocity_gradient(p); // 4
-            rep.yielding = self.stress(p, sub); // 5
+            rep.yielding = self.velocity_gradient_and_stress(p, sub); // 4-5
             self.force(p); // 6
             rep.substeps += 1;
             self.integrate(p, forcing, t + done, sub, &mut rep)?; // 7
@@ -229,6 +240,15 @@ impl Dynamics {
     /// Stage 1: neighbour pairs with their kernel values — the list rebuilt when particles
     /// have moved more than its skin allows, otherwise re-evaluated in place.
     pub fn neighbours(&mut self, p: &Particles) {
+        // The last integration measured the drift on its way (when no particle left since).
+        let stale = match self.drift.take() {
+            Some(d) if self.pairs.built_for() == p.len() => {
+                self.pairs.is_stale_after(&d, self.kernel.support())
+            }
+            _ => self
+                .pairs
+                .is_stale(&p.x, &p.y, &p.sml, self.kernel.support()),
+        };
         // The concrete kernel, so its evaluation inlines into the pair loops.
         fn update<K: Kernel>(d: &mut Dynamics, p: &Particles, k: &K, stale: bool) {
             if stale {
@@ -240,15 +260,6 @@ impl Dynamics {
                 d.pairs.refresh(&p.x, &p.y, &p.sml, k);
             }
         }
-        // The last integration measured the drift on its way (when no particle left since).
-        let stale = match self.drift.take() {
-            Some(d) if self.pairs.built_for() == p.len() => {
-                self.pairs.is_stale_after(&d, self.kernel.support())
-            }
-            _ => self
-                .pairs
-                .is_stale(&p.x, &p.y, &p.sml, self.kernel.support()),
-        };
         match self.params.kernel {
             KernelChoice::Gaussian { cutoff } => update(self, p, &Gaussian::new(cutoff), stale),
             KernelChoice::WendlandC2 => update(self, p, &WendlandC2, stale),
@@ -260,7 +271,7 @@ impl Dynamics {
         self.rebuilds
     }
 
-    /// Stage 2: mass density, concentration and thickness, smoothing length.
+    /// Stage 2: mass density, concentration and thickness, smoothing length, particle volumes.
     pub fn density(&mut self, p: &mut Particles) {
         match self.params.kernel {
             KernelChoice::Gaussian { cutoff } => self.density_with(p, &Gaussian::new(cutoff)),
@@ -271,16 +282,13 @@ impl Dynamics {
     /// [`Dynamics::density`] with the concrete kernel (so it inlines into the pair sums).
     fn density_with<K: Kernel>(&mut self, p: &mut Particles, kernel: &K) {
         let q = &self.params;
-        density::update(
-            p,
-            &self.pairs,
-            kernel,
-            q.rho_ice,
-            q.n_max,
-            q.sml_ratio_max,
-            q.sml_relaxation,
-            &mut self.vol,
-        );
+        let c = DensityParams {
+            rho_ice: q.rho_ice,
+            n_max: q.n_max,
+            sml_ratio_max: q.sml_ratio_max,
+            sml_relaxation: q.sml_relaxation,
+        };
+        density::update(p, &self.pairs, kernel, &c, &mut self.vol, &mut self.density);
     }
 
     /// Stage 3: the time-step limits.
@@ -288,36 +296,56 @@ impl Dynamics {
         limits(&self.params, p, self.domain.mask.as_ref().map(|m| m.cell()))
     }
 
-    /// Stage 4: velocity gradients.
-    pub fn velocity_gradient(&mut self, p: &Particles) {
-        velocity_gradient(p, &self.pairs, &self.vol, &mut self.grad);
-    }
-
-    /// Stage 5: stress update; returns the number of yielding particles.
-    pub fn stress(&mut self, p: &mut Particles, dt: f64) -> usize {
-        let params = &self.params;
-        let grad = &self.grad;
+    /// Stages 4-5 in one sweep: each particle's velocity gradient, then, as soon as it is
+    /// complete, its VEP stress update (which needs only the particle's own gradient).
+    /// Returns the number of yielding particles.
+    pub fn velocity_gradient_and_stress(&mut self, p: &mut Particles, dt: f64) -> usize {
+        let n = p.len();
+        self.s_over_m2.resize(n, [0.0; 3]);
+        self.grad.resize(n, [0.0; 4]);
+        let ranges = sweep::ranges(n);
+        let pieces: Vec<_> = ranges
+            .iter()
+            .cloned()
+            .zip(sweep::split(&mut p.elastic, &ranges))
+            .zip(sweep::split(&mut p.stress, &ranges))
+            .zip(sweep::split(&mut self.s_over_m2, &ranges))
+            .zip(sweep::split(&mut self.grad, &ranges))
+            .collect();
+        let vep = rheology::Vep::new(&self.params);
+        let (pairs, vol) = (&self.pairs, &self.vol);
         let (conc, thickness, dens) = (&p.conc, &p.thickness, &p.dens);
-        self.s_over_m2.resize(p.len(), [0.0; 3]);
-        p.elastic
-            .par_iter_mut()
-            .zip(p.stress.par_iter_mut())
-            .zip(self.s_over_m2.par_iter_mut())
-            .enumerate()
-            .with_min_len(1024)
-            .map(|(k, ((e, s), sm))| {
-                let u = rheology::update(params, *e, grad[k], conc[k], dt);
-                *e = u.elastic;
-                *s = u.total;
-                *sm = stress_over_m2(conc[k], thickness[k], dens[k], u.total);
-                usize::from(u.yielded)
+        let moving = Kinematics {
+            x: &p.x,
+            y: &p.y,
+            u: &p.u,
+            v: &p.v,
+        };
+        pieces
+            .into_par_iter()
+            .map(|((((r, elastic), stress), sm), acc)| {
+                let mut yielding = 0;
+                velocity_gradient_sweep(moving, pairs, vol, r, acc, |o, k, grad| {
+                    let u = vep.update(elastic[o], grad, conc[k], dt);
+                    elastic[o] = u.elastic;
+                    stress[o] = u.total;
+                    sm[o] = stress_over_m2(conc[k], thickness[k], dens[k], u.total);
+                    yielding += usize::from(u.yielded);
+                });
+                yielding
             })
             .sum()
     }
 
     /// Stage 6: internal stress divergence.
     pub fn force(&mut self, p: &Particles) {
-        internal_acceleration(p, &self.pairs, &self.s_over_m2, &mut self.acc);
+        internal_acceleration(
+            p,
+            &self.pairs,
+            &self.s_over_m2,
+            &mut self.acc,
+            &mut self.acc_scratch,
+        );
     }
 
     /// Stage 7: velocities (external forces, implicit drag and Coriolis), positions, coasts and

@@ -192,13 +192,12 @@ fn internal_forces_sum_to_zero() {
     let mut d = Dynamics::new(params.clone(), big_open_domain()).unwrap();
     d.neighbours(&parts);
     d.density(&mut parts);
-    d.velocity_gradient(&parts);
-    let yielding = d.stress(&mut parts, 600.0);
+    let yielding = d.velocity_gradient_and_stress(&mut parts, 600.0);
     assert!(
         parts.stress.iter().any(|s| s[0].abs() > 1.0),
         "stresses are not trivial"
     );
-    let mut acc = Vec::new();
+    let (mut acc, mut scratch) = (Vec::new(), Vec::new());
     let sm: Vec<[f64; 3]> = (0..parts.len())
         .map(|k| {
             stress_over_m2(
@@ -209,7 +208,7 @@ fn internal_forces_sum_to_zero() {
             )
         })
         .collect();
-    internal_acceleration(&parts, &d.pairs, &sm, &mut acc);
+    internal_acceleration(&parts, &d.pairs, &sm, &mut acc, &mut scratch);
     let (mut sx, mut sy, mut scale) = (0.0, 0.0, 0.0);
     for (m, a) in parts.mass.iter().zip(&acc) {
         sx += m * a[0];

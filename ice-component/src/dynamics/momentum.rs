@@ -4,29 +4,67 @@
 //! - internal stress divergence in the symmetric, momentum-conserving form
 //!   dV_i/dt|int = Σ_j m_j (S_i/M_i² + S_j/M_j²) · ∇_i W_ij, with S = N h σ (N/m).
 //!
-//! Kernel values and gradients are evaluated once per pair (in the neighbour list); particle i
-//! receives +m_j a_ij and j receives −m_i a_ij exactly, so Σ m_k dV_k/dt = 0 up to the round-off
-//! of the sums.
+//! Kernel values and gradients are evaluated once per pair (in the neighbour list) and each
+//! pair's interaction is computed once for both particles ([`crate::sph::sweep`]): particle i
+//! receives +m_j b_ij and j receives −m_i b_ij, so Σ m_k dV_k/dt = 0 up to the round-off of
+//! the products and sums.
+
+use std::ops::Range;
 
 use rayon::prelude::*;
 
-use crate::sph::{PairList, Particles};
+use crate::sph::{PairList, Particles, sweep};
 
-/// Velocity gradient [∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y] of every particle, 1/s, given each
-/// particle's volume `vol` = m/M (m²).
-pub fn velocity_gradient(p: &Particles, pairs: &PairList, vol: &[f64], out: &mut Vec<[f64; 4]>) {
-    out.resize(p.len(), [0.0; 4]);
-    out.par_iter_mut()
-        .enumerate()
-        .with_min_len(1024)
-        .for_each(|(k, g)| {
-            let (xk, yk, uk, vk) = (p.x[k], p.y[k], p.u[k], p.v[k]);
-            *g = pairs.sum_of(k, |pair, o| {
-                let (gx, gy) = (pair.f * (xk - p.x[o]), pair.f * (yk - p.y[o]));
-                let (du, dv) = (vol[o] * (p.u[o] - uk), vol[o] * (p.v[o] - vk));
-                [du * gx, du * gy, dv * gx, dv * gy]
-            });
-        });
+/// Positions and velocities of the particles: what the velocity gradient reads (a view, so
+/// the stress arrays of the same particle set can be written in the same pass).
+#[derive(Clone, Copy, Debug)]
+pub struct Kinematics<'a> {
+    /// Positions, m.
+    pub x: &'a [f64],
+    /// Positions, m.
+    pub y: &'a [f64],
+    /// Velocities, m/s.
+    pub u: &'a [f64],
+    /// Velocities, m/s.
+    pub v: &'a [f64],
+}
+
+/// The velocity-gradient terms [∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y] (1/s) of pair q = (i, j): (for i,
+/// for j). With ΔV = V_j − V_i and g = ∇_i W_ij, i receives vol_j ΔV ⊗ g and j receives
+/// vol_i (−ΔV) ⊗ (−g), the same product scaled by vol_i.
+#[inline(always)]
+fn gradient_terms(p: Kinematics, pairs: &PairList, vol: &[f64], q: usize) -> ([f64; 4], [f64; 4]) {
+    let (i, j, f) = (pairs.i[q] as usize, pairs.j[q] as usize, pairs.f[q]);
+    let (gx, gy) = (f * (p.x[i] - p.x[j]), f * (p.y[i] - p.y[j]));
+    let (du, dv) = (p.u[j] - p.u[i], p.v[j] - p.v[i]);
+    let b = [du * gx, du * gy, dv * gx, dv * gy];
+    let (vi, vj) = (vol[i], vol[j]);
+    (
+        [vj * b[0], vj * b[1], vj * b[2], vj * b[3]],
+        [vi * b[0], vi * b[1], vi * b[2], vi * b[3]],
+    )
+}
+
+/// Sweeps the velocity gradients of the particles `r` given each particle's volume `vol` =
+/// m/M (m²), calling `finish(o, k, gradient)` for each k = `r.start + o` of `r` in order as
+/// soon as its gradient is complete (so the stress update can follow in the same pass). `acc` is scratch of
+/// `r.len()` entries.
+pub fn velocity_gradient_sweep(
+    p: Kinematics,
+    pairs: &PairList,
+    vol: &[f64],
+    r: Range<usize>,
+    acc: &mut [[f64; 4]],
+    finish: impl FnMut(usize, usize, [f64; 4]),
+) {
+    sweep::sweep(
+        pairs,
+        r,
+        acc,
+        |q, _| gradient_terms(p, pairs, vol, q).1,
+        |q| gradient_terms(p, pairs, vol, q),
+        finish,
+    );
 }
 
 /// S/M² = N h σ/M² of one particle, N m³/kg².
@@ -36,36 +74,47 @@ pub fn stress_over_m2(conc: f64, thickness: f64, dens: f64, stress: [f64; 3]) ->
     [c * stress[0], c * stress[1], c * stress[2]]
 }
 
+/// The internal accelerations (m/s²) of pair q = (i, j) given S/M² per particle: (for i,
+/// for j). The pair term t = S_i/M_i² + S_j/M_j² and b = t · F (r_i − r_j) are formed once;
+/// i receives m_j b and j receives −m_i b.
+#[inline(always)]
+fn force_terms(p: &Particles, pairs: &PairList, sm: &[[f64; 3]], q: usize) -> ([f64; 2], [f64; 2]) {
+    let (i, j, f) = (pairs.i[q] as usize, pairs.j[q] as usize, pairs.f[q]);
+    let (si, sj) = (sm[i], sm[j]);
+    let t = [si[0] + sj[0], si[1] + sj[1], si[2] + sj[2]];
+    let (gx, gy) = (f * (p.x[i] - p.x[j]), f * (p.y[i] - p.y[j]));
+    let b = [t[0] * gx + t[2] * gy, t[2] * gx + t[1] * gy];
+    let (mi, mj) = (p.mass[i], p.mass[j]);
+    ([mj * b[0], mj * b[1]], [-mi * b[0], -mi * b[1]])
+}
+
 /// Acceleration from the internal stress of every particle, m/s², given S/M² per particle
-/// ([`stress_over_m2`]).
-///
-/// Each particle gathers over its pairs; the pair term t = (S_i/M_i² + S_j/M_j²) is formed
-/// with the same two operands on both sides (IEEE addition commutes) and the gradients
-/// F (r_i − r_j) and F (r_j − r_i) are exact negatives, so i receives exactly the opposite of
-/// what j receives, per pair.
+/// ([`stress_over_m2`]); `scratch` is work space kept between calls.
 pub fn internal_acceleration(
     p: &Particles,
     pairs: &PairList,
     sm: &[[f64; 3]],
     out: &mut Vec<[f64; 2]>,
+    scratch: &mut Vec<[f64; 2]>,
 ) {
-    out.resize(p.len(), [0.0; 2]);
-    out.par_iter_mut()
-        .enumerate()
-        .with_min_len(1024)
-        .for_each(|(k, acc)| {
-            let mine = sm[k];
-            let (xk, yk) = (p.x[k], p.y[k]);
-            *acc = pairs.sum_of(k, |pair, o| {
-                let theirs = sm[o];
-                let t = [
-                    mine[0] + theirs[0],
-                    mine[1] + theirs[1],
-                    mine[2] + theirs[2],
-                ];
-                let m = p.mass[o];
-                let (gx, gy) = (m * pair.f * (xk - p.x[o]), m * pair.f * (yk - p.y[o]));
-                [t[0] * gx + t[2] * gy, t[2] * gx + t[1] * gy]
-            });
-        });
+    let n = p.len();
+    out.resize(n, [0.0; 2]);
+    scratch.resize(n, [0.0; 2]);
+    let ranges = sweep::ranges(n);
+    let pieces: Vec<_> = ranges
+        .iter()
+        .cloned()
+        .zip(sweep::split(out, &ranges))
+        .zip(sweep::split(scratch, &ranges))
+        .collect();
+    pieces.into_par_iter().for_each(|((r, out), acc)| {
+        sweep::sweep(
+            pairs,
+            r,
+            acc,
+            |q, _| force_terms(p, pairs, sm, q).1,
+            |q| force_terms(p, pairs, sm, q),
+            |o, _, a| out[o] = a,
+        );
+    });
 }

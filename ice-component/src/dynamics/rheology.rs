@@ -28,57 +28,84 @@ pub struct StressUpdate {
 /// Ratio of the tension cut-off to the compressive strength.
 pub const TENSILE_RATIO: f64 = 0.05;
 
-/// Updates the stress of one particle given its velocity gradient
-/// `grad` = [∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y] (1/s), concentration and step.
-pub fn update(
-    p: &DynParams,
-    elastic: [f64; 3],
-    grad: [f64; 4],
-    conc: f64,
-    dt: f64,
-) -> StressUpdate {
-    let [ux, uy, vx, vy] = grad;
-    let (exx, eyy, exy) = (ux, vy, 0.5 * (uy + vx));
-    let tr = exx + eyy;
-    let (dxx, dyy) = (exx - 0.5 * tr, eyy - 0.5 * tr);
-    let w = 0.5 * (uy - vx);
-    let [sxx, syy, sxy] = elastic;
-    let (g, k) = (p.shear_modulus, p.bulk_modulus);
-    let e = [
-        sxx + dt * (2.0 * g * dxx + k * tr + 2.0 * w * sxy),
-        syy + dt * (2.0 * g * dyy + k * tr - 2.0 * w * sxy),
-        sxy + dt * (2.0 * g * exy + w * (syy - sxx)),
-    ];
-    let (eta, zeta) = (p.shear_viscosity, p.bulk_viscosity);
-    let t = [
-        e[0] + 2.0 * eta * dxx + zeta * tr,
-        e[1] + 2.0 * eta * dyy + zeta * tr,
-        e[2] + 2.0 * eta * exy,
-    ];
-    let strength = p.strength_pa(conc);
-    let (sin_phi, cos_phi) = p.friction_angle_deg.to_radians().sin_cos();
-    let cohesion = strength * (1.0 - sin_phi) / (2.0 * cos_phi);
-    let p_mean = 0.5 * (t[0] + t[1]);
-    let half_diff = 0.5 * (t[0] - t[1]);
-    let radius = (half_diff * half_diff + t[2] * t[2]).sqrt();
-    let p_c = p_mean.clamp(-strength, TENSILE_RATIO * strength);
-    let r_max = (-p_c * sin_phi + cohesion * cos_phi).max(0.0);
-    if p_c == p_mean && radius <= r_max {
-        return StressUpdate {
-            elastic: e,
-            total: t,
-            yielded: false,
-        };
+/// The rheology's constants, taken from the parameters once per pass (the friction angle's
+/// sine and cosine are not recomputed per particle).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Vep {
+    shear_modulus: f64,
+    bulk_modulus: f64,
+    shear_viscosity: f64,
+    bulk_viscosity: f64,
+    p_star: f64,
+    c_strength: f64,
+    sin_phi: f64,
+    cos_phi: f64,
+}
+
+impl Vep {
+    /// The constants of `p`.
+    pub fn new(p: &DynParams) -> Vep {
+        let (sin_phi, cos_phi) = p.friction_angle_deg.to_radians().sin_cos();
+        Vep {
+            shear_modulus: p.shear_modulus,
+            bulk_modulus: p.bulk_modulus,
+            shear_viscosity: p.shear_viscosity,
+            bulk_viscosity: p.bulk_viscosity,
+            p_star: p.p_star,
+            c_strength: p.c_strength,
+            sin_phi,
+            cos_phi,
+        }
     }
-    let scale = if radius > r_max { r_max / radius } else { 1.0 };
-    let total = [
-        p_c + scale * half_diff,
-        p_c - scale * half_diff,
-        scale * t[2],
-    ];
-    StressUpdate {
-        elastic: total,
-        total,
-        yielded: true,
+
+    /// Updates the stress of one particle given its velocity gradient
+    /// `grad` = [∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y] (1/s), concentration and step.
+    #[inline]
+    pub fn update(&self, elastic: [f64; 3], grad: [f64; 4], conc: f64, dt: f64) -> StressUpdate {
+        let [ux, uy, vx, vy] = grad;
+        let (exx, eyy, exy) = (ux, vy, 0.5 * (uy + vx));
+        let tr = exx + eyy;
+        let (dxx, dyy) = (exx - 0.5 * tr, eyy - 0.5 * tr);
+        let w = 0.5 * (uy - vx);
+        let [sxx, syy, sxy] = elastic;
+        let (g, k) = (self.shear_modulus, self.bulk_modulus);
+        let e = [
+            sxx + dt * (2.0 * g * dxx + k * tr + 2.0 * w * sxy),
+            syy + dt * (2.0 * g * dyy + k * tr - 2.0 * w * sxy),
+            sxy + dt * (2.0 * g * exy + w * (syy - sxx)),
+        ];
+        let (eta, zeta) = (self.shear_viscosity, self.bulk_viscosity);
+        let t = [
+            e[0] + 2.0 * eta * dxx + zeta * tr,
+            e[1] + 2.0 * eta * dyy + zeta * tr,
+            e[2] + 2.0 * eta * exy,
+        ];
+        // P/h of DynParams::strength_pa.
+        let strength = self.p_star * (-self.c_strength * (1.0 - conc)).exp();
+        let (sin_phi, cos_phi) = (self.sin_phi, self.cos_phi);
+        let cohesion = strength * (1.0 - sin_phi) / (2.0 * cos_phi);
+        let p_mean = 0.5 * (t[0] + t[1]);
+        let half_diff = 0.5 * (t[0] - t[1]);
+        let radius = (half_diff * half_diff + t[2] * t[2]).sqrt();
+        let p_c = p_mean.clamp(-strength, TENSILE_RATIO * strength);
+        let r_max = (-p_c * sin_phi + cohesion * cos_phi).max(0.0);
+        if p_c == p_mean && radius <= r_max {
+            return StressUpdate {
+                elastic: e,
+                total: t,
+                yielded: false,
+            };
+        }
+        let scale = if radius > r_max { r_max / radius } else { 1.0 };
+        let total = [
+            p_c + scale * half_diff,
+            p_c - scale * half_diff,
+            scale * t[2],
+        ];
+        StressUpdate {
+            elastic: total,
+            total,
+            yielded: true,
+        }
     }
 }

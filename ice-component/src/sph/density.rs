@@ -1,18 +1,40 @@
 //! Ice mass per unit area (eq. 15), concentration and thickness (eq. 16-17) and the variable
 //! smoothing length (eq. 7).
 
+use std::ops::Range;
+
 use rayon::prelude::*;
 
 use super::kernel::Kernel;
 use super::neighbours::PairList;
 use super::particles::Particles;
+use super::sweep;
 
-/// M_i = m_i W(0, h_i) + Σ_j m_j W(r_ij, h_ij), kg/m², into `p.dens`.
+/// M_i = m_i W(0, h_i) + Σ_j m_j W(r_ij, h_ij), kg/m², into `p.dens`, from the kernel values
+/// stored in `pairs` (summed in the order of [`crate::sph::sweep`], as the step does).
 pub fn mass_density(p: &mut Particles, pairs: &PairList, kernel: &dyn Kernel) {
+    let n = p.len();
+    let ranges = sweep::ranges(n);
+    let mut acc = vec![[0.0]; n];
     let (mass, sml) = (&p.mass, &p.sml);
-    p.dens.par_iter_mut().enumerate().for_each(|(k, d)| {
-        let [sum] = pairs.sum_of(k, |pair, other| [mass[other] * pair.w]);
-        *d = mass[k] * kernel.self_value(sml[k]) + sum;
+    let pieces: Vec<_> = ranges
+        .iter()
+        .cloned()
+        .zip(sweep::split(&mut p.dens, &ranges))
+        .zip(sweep::split(&mut acc, &ranges))
+        .collect();
+    pieces.into_par_iter().for_each(|((r, dens), acc)| {
+        sweep::sweep(
+            pairs,
+            r,
+            acc,
+            |q, _| [mass[pairs.i[q] as usize] * pairs.w[q]],
+            |q| {
+                let (i, j, w) = (pairs.i[q] as usize, pairs.j[q] as usize, pairs.w[q]);
+                ([mass[j] * w], [mass[i] * w])
+            },
+            |o, k, [sum]| dens[o] = mass[k] * kernel.self_value(sml[k]) + sum,
+        );
     });
 }
 
@@ -53,37 +75,104 @@ fn relaxed_sml(h: f64, h0: f64, m0: f64, m: f64, ratio_max: f64, relax: f64) -> 
     }
 }
 
-/// The density stage in one pass per particle (each of these depends only on the particle's
-/// own M once the pair sums are done): M (eq. 15), N and h (eq. 16-17), the smoothing length
-/// (eq. 7, relaxed: `DynParams::sml_relaxation`) and the particle volume m/M into `vol`.
-#[allow(clippy::too_many_arguments)] // the stage's constants, each a parameter
+/// The constants of the density stage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DensityParams {
+    /// Ice density ρ_i, kg/m³.
+    pub rho_ice: f64,
+    /// Largest concentration N_max.
+    pub n_max: f64,
+    /// Bound of h/h0 in eq. 7.
+    pub sml_ratio_max: f64,
+    /// Relaxation θ of eq. 7 per update.
+    pub sml_relaxation: f64,
+}
+
+/// Work arrays of the density stage, kept between steps.
+#[derive(Clone, Debug, Default)]
+pub struct DensityScratch {
+    sml: Vec<f64>,
+    acc: Vec<[f64; 1]>,
+}
+
+/// One range's share of the density sweep's outputs.
+struct Piece<'a> {
+    r: Range<usize>,
+    dens: &'a mut [f64],
+    conc: &'a mut [f64],
+    thickness: &'a mut [f64],
+    sml: &'a mut [f64],
+    vol: &'a mut [f64],
+    acc: &'a mut [[f64; 1]],
+}
+
+/// The density stage in one sweep over the pairs, with the kernel values the neighbour stage
+/// left: per particle M (eq. 15), N and h (eq. 16-17), the smoothing length (eq. 7, relaxed:
+/// `DynParams::sml_relaxation`) and the particle volume m/M into `vol`. Each particle's own
+/// quantities depend only on its own M, so they are set as soon as its sum is complete; the new
+/// smoothing lengths take effect after the sweep.
 pub fn update<K: Kernel + ?Sized>(
     p: &mut Particles,
     pairs: &PairList,
     kernel: &K,
-    rho_ice: f64,
-    n_max: f64,
-    ratio_max: f64,
-    relax: f64,
+    c: &DensityParams,
     vol: &mut Vec<f64>,
+    scratch: &mut DensityScratch,
 ) {
-    vol.resize(p.len(), 0.0);
-    let (mass, dens0, sml0) = (&p.mass, &p.dens0, &p.sml0);
-    p.dens
-        .par_iter_mut()
-        .zip(p.conc.par_iter_mut())
-        .zip(p.thickness.par_iter_mut())
-        .zip(p.sml.par_iter_mut().zip(vol.par_iter_mut()))
-        .enumerate()
-        .with_min_len(1024)
-        .for_each(|(k, (((d, n), h), (s, v)))| {
-            let [sum] = pairs.sum_of(k, |pair, other| [mass[other] * pair.w]);
-            let m = mass[k] * kernel.self_value(*s) + sum;
-            *d = m;
-            (*n, *h) = capped(m, *h, rho_ice, n_max);
-            *s = relaxed_sml(*s, sml0[k], dens0[k], m, ratio_max, relax);
-            *v = mass[k] / m;
-        });
+    let n = p.len();
+    vol.resize(n, 0.0);
+    scratch.sml.resize(n, 0.0);
+    scratch.acc.resize(n, [0.0]);
+    let ranges = sweep::ranges(n);
+    let pieces: Vec<Piece> = ranges
+        .iter()
+        .cloned()
+        .zip(sweep::split(&mut p.dens, &ranges))
+        .zip(sweep::split(&mut p.conc, &ranges))
+        .zip(sweep::split(&mut p.thickness, &ranges))
+        .zip(sweep::split(&mut scratch.sml, &ranges))
+        .zip(sweep::split(vol, &ranges))
+        .zip(sweep::split(&mut scratch.acc, &ranges))
+        .map(
+            |((((((r, dens), conc), thickness), sml), vol), acc)| Piece {
+                r,
+                dens,
+                conc,
+                thickness,
+                sml,
+                vol,
+                acc,
+            },
+        )
+        .collect();
+    let (mass, sml, sml0, dens0) = (&p.mass, &p.sml, &p.sml0, &p.dens0);
+    pieces.into_par_iter().for_each(|pc| {
+        sweep::sweep(
+            pairs,
+            pc.r,
+            pc.acc,
+            |q, _| [mass[pairs.i[q] as usize] * pairs.w[q]],
+            |q| {
+                let (i, j, w) = (pairs.i[q] as usize, pairs.j[q] as usize, pairs.w[q]);
+                ([mass[j] * w], [mass[i] * w])
+            },
+            |o, k, [sum]| {
+                let m = mass[k] * kernel.self_value(sml[k]) + sum;
+                pc.dens[o] = m;
+                (pc.conc[o], pc.thickness[o]) = capped(m, pc.thickness[o], c.rho_ice, c.n_max);
+                pc.sml[o] = relaxed_sml(
+                    sml[k],
+                    sml0[k],
+                    dens0[k],
+                    m,
+                    c.sml_ratio_max,
+                    c.sml_relaxation,
+                );
+                pc.vol[o] = mass[k] / m;
+            },
+        );
+    });
+    std::mem::swap(&mut p.sml, &mut scratch.sml);
 }
 
 /// First density of freshly seeded particles: M with the seeding smoothing length, taken as

@@ -5,6 +5,7 @@
 //! - [`particles`]: the particle set (structure of arrays) and lattice seeding;
 //! - [`kernel`]: the kernel trait, the paper's Gaussian and the compact Wendland C2;
 //! - [`neighbours`]: cell lists and the deterministic once-per-pair neighbour list;
+//! - [`sweep`]: deterministic parallel sweeps computing each pair interaction once;
 //! - [`density`]: eq. 15-17 and eq. 7;
 //! - [`interpolate`]: particle fields projected onto a regular grid (eq. 2, 15).
 
@@ -13,6 +14,7 @@ pub mod interpolate;
 pub mod kernel;
 pub mod neighbours;
 pub mod particles;
+pub mod sweep;
 
 pub use kernel::{Kernel, KernelChoice};
 pub use neighbours::PairList;

@@ -8,6 +8,9 @@
 //!
 //! Pair (i, j) with i < j stores W(r, h_ij) and F with ∇_i W = F (r_i − r_j), for the
 //! symmetrised smoothing length h_ij = (h_i + h_j)/2 (momentum-conserving: ∇_j W = −∇_i W).
+//! The pairs are kept as a structure of arrays (indices, W, F), sorted by i, so a pass reads
+//! only the columns it needs and the kernel values can be rewritten while the indices are
+//! shared ([`crate::sph::sweep`]).
 
 use rayon::prelude::*;
 
@@ -119,7 +122,7 @@ impl CellList {
     }
 }
 
-/// One unordered pair within the kernel support.
+/// One unordered pair within the kernel support, as [`PairList::sum_of`] hands it out.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pair {
     /// Lower particle index.
@@ -129,22 +132,29 @@ pub struct Pair {
     /// W(|r_i − r_j|, h_ij), 1/m².
     pub w: f64,
     /// F with ∇_k W = F (r_k − r_other) for either particle k of the pair, 1/m⁴ (the
-    /// separation is recomputed from the positions where it is needed: 24-byte pairs stream
-    /// faster than 40-byte ones, and a − b = −(b − a) exactly keeps the two sides antisymmetric).
+    /// separation is recomputed from the positions where it is needed, and a − b = −(b − a)
+    /// exactly keeps the two sides antisymmetric).
     pub f: f64,
 }
 
 /// The pairs of a particle set, with per-particle indices into them.
 ///
 /// Built with a *skin* (a Verlet list): the stored pairs are every pair closer than
-/// support·h_ij + skin when the list was built; [`PairList::refresh`] re-evaluates them at the
+/// support·h_ij + skin when the list was built; the density sweep re-evaluates them at the
 /// current positions (pairs now beyond the support get W = F = 0), and
 /// [`PairList::is_stale`] says when particles have moved or smoothing lengths grown enough
 /// that a pair outside the list could have come within the support, so the list must be rebuilt.
 #[derive(Clone, Debug, Default)]
 pub struct PairList {
-    /// Pairs sorted by `i`.
-    pub pairs: Vec<Pair>,
+    /// Lower particle of each pair; the pairs are sorted by it.
+    pub i: Vec<u32>,
+    /// Higher particle of each pair (within one lower particle, in the cell-scan order of
+    /// the build).
+    pub j: Vec<u32>,
+    /// Kernel value of each pair, 1/m² (see [`Pair::w`]).
+    pub w: Vec<f64>,
+    /// Gradient factor of each pair, 1/m⁴ (see [`Pair::f`]).
+    pub f: Vec<f64>,
     /// `own[k]..own[k + 1]`: the pairs whose `i` is k.
     own: Vec<u32>,
     /// `rev_start[k]..rev_start[k + 1]` indexes `rev`: the pairs whose `j` is k, ascending.
@@ -193,29 +203,119 @@ impl Drift {
 /// Particles per parallel work item (fixed, so the work split does not depend on threads).
 const CHUNK: usize = 512;
 
-/// Re-evaluates a run of pairs; returns how many are within the support. Kept out of line so
-/// profiles show the neighbour refresh by name.
-#[inline(never)]
-fn refresh_chunk<K: Kernel + ?Sized>(
-    chunk: &mut [Pair],
+/// Pairs per parallel work item of the refresh.
+const PAIR_CHUNK: usize = 8192;
+
+/// Re-evaluates the pairs (`i`, `j`) into (`w`, `f`) at the positions and smoothing lengths
+/// given; returns how many are within the support. One straight loop over the pair columns,
+/// so that it vectorises (the indices are clamped into range, which every stored index already
+/// is, so the loop carries no bounds check; the kernel is branch-free).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)] // the pair columns and the particle columns
+fn refresh_span<K: Kernel + ?Sized>(
+    i: &[u32],
+    j: &[u32],
+    w: &mut [f64],
+    f: &mut [f64],
     x: &[f64],
     y: &[f64],
     sml: &[f64],
     kernel: &K,
 ) -> usize {
-    let mut inside = 0;
-    for p in chunk {
-        let (i, j) = (p.i as usize, p.j as usize);
-        let (dx, dy) = (x[i] - x[j], y[i] - y[j]);
-        (p.w, p.f) = evaluate(kernel, dx * dx + dy * dy, 0.5 * (sml[i] + sml[j]));
-        inside += usize::from(p.w > 0.0);
+    let n = x.len().min(y.len()).min(sml.len());
+    let Some(last) = n.checked_sub(1) else {
+        return 0;
+    };
+    let (x, y, sml) = (&x[..n], &y[..n], &sml[..n]);
+    let support = kernel.support();
+    let mut inside = 0usize;
+    for (((&a, &b), wq), fq) in i.iter().zip(j).zip(w.iter_mut()).zip(f.iter_mut()) {
+        let (a, b) = ((a as usize).min(last), (b as usize).min(last));
+        let (dx, dy) = (x[a] - x[b], y[a] - y[b]);
+        let r2 = dx * dx + dy * dy;
+        let h = 0.5 * (sml[a] + sml[b]);
+        let (wv, fv) = kernel.value_and_factor(r2, h);
+        let reach = support * h;
+        let within = r2 < reach * reach;
+        *wq = if within { wv } else { 0.0 };
+        *fq = if within { fv } else { 0.0 };
+        // Wrapping: an overflow check would stop the loop from vectorising (the count is
+        // at most the number of pairs).
+        inside = inside.wrapping_add(usize::from(within));
     }
     inside
 }
 
+/// [`refresh_span`] compiled for AVX-512 (8 pairs per instruction). The same IEEE operations
+/// in the same order as the baseline build — Rust never fuses a multiply and an add on its
+/// own — so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq")]
+#[allow(clippy::too_many_arguments)]
+fn refresh_span_avx512<K: Kernel + ?Sized>(
+    i: &[u32],
+    j: &[u32],
+    w: &mut [f64],
+    f: &mut [f64],
+    x: &[f64],
+    y: &[f64],
+    sml: &[f64],
+    kernel: &K,
+) -> usize {
+    refresh_span(i, j, w, f, x, y, sml, kernel)
+}
+
+/// [`refresh_span`] compiled for AVX2 (4 pairs per instruction); same bits, as above.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+fn refresh_span_avx2<K: Kernel + ?Sized>(
+    i: &[u32],
+    j: &[u32],
+    w: &mut [f64],
+    f: &mut [f64],
+    x: &[f64],
+    y: &[f64],
+    sml: &[f64],
+    kernel: &K,
+) -> usize {
+    refresh_span(i, j, w, f, x, y, sml, kernel)
+}
+
+/// The widest vector instructions this processor has, for the pair refresh (ordered from
+/// narrowest to widest).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Simd {
+    /// Baseline x86-64 (SSE2) or another architecture.
+    Baseline,
+    /// AVX2.
+    Avx2,
+    /// AVX-512 (F, VL, DQ).
+    Avx512,
+}
+
+impl Simd {
+    /// What this processor supports (asked once per call; the answer is cached by std).
+    pub fn detect() -> Simd {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+                && std::arch::is_x86_feature_detected!("avx512dq")
+            {
+                return Simd::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Simd::Avx2;
+            }
+        }
+        Simd::Baseline
+    }
+}
+
 /// Kernel value and factor within the support, zero beyond (a pair held in the skin).
-#[inline]
-fn evaluate<K: Kernel + ?Sized>(kernel: &K, r2: f64, h: f64) -> (f64, f64) {
+#[inline(always)]
+pub fn evaluate<K: Kernel + ?Sized>(kernel: &K, r2: f64, h: f64) -> (f64, f64) {
     let reach = kernel.support() * h;
     if r2 < reach * reach {
         kernel.value_and_factor(r2, h)
@@ -243,7 +343,7 @@ impl PairList {
         let support = kernel.support();
         let h_max = sml.iter().copied().fold(0.0, f64::max);
         let cells = CellList::build(x, y, support * h_max + skin);
-        let chunks: Vec<Vec<Pair>> = (0..n.div_ceil(CHUNK))
+        let chunks: Vec<Vec<(u32, u32, f64, f64)>> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
                 let mut out = Vec::with_capacity(CHUNK * 16);
@@ -259,12 +359,7 @@ impl PairList {
                         let reach = support * h + skin;
                         if r2 < reach * reach {
                             let (w, f) = evaluate(kernel, r2, h);
-                            out.push(Pair {
-                                i: i as u32,
-                                j: j as u32,
-                                w,
-                                f,
-                            });
+                            out.push((i as u32, j as u32, w, f));
                         }
                     });
                 }
@@ -272,30 +367,37 @@ impl PairList {
             })
             .collect();
         let total: usize = chunks.iter().map(Vec::len).sum();
-        let mut pairs = Vec::with_capacity(total);
-        for c in chunks {
-            pairs.extend_from_slice(&c);
+        let (mut pi, mut pj) = (Vec::with_capacity(total), Vec::with_capacity(total));
+        let (mut pw, mut pf) = (Vec::with_capacity(total), Vec::with_capacity(total));
+        for (i, j, w, f) in chunks.into_iter().flatten() {
+            pi.push(i);
+            pj.push(j);
+            pw.push(w);
+            pf.push(f);
         }
         let mut own = vec![0u32; n + 1];
         let mut rev_start = vec![0u32; n + 1];
-        for p in &pairs {
-            own[p.i as usize + 1] += 1;
-            rev_start[p.j as usize + 1] += 1;
+        for (&i, &j) in pi.iter().zip(&pj) {
+            own[i as usize + 1] += 1;
+            rev_start[j as usize + 1] += 1;
         }
         for k in 0..n {
             own[k + 1] += own[k];
             rev_start[k + 1] += rev_start[k];
         }
         let mut fill = rev_start.clone();
-        let mut rev = vec![0u32; pairs.len()];
-        for (q, p) in pairs.iter().enumerate() {
-            let s = &mut fill[p.j as usize];
+        let mut rev = vec![0u32; total];
+        for (q, &j) in pj.iter().enumerate() {
+            let s = &mut fill[j as usize];
             rev[*s as usize] = q as u32;
             *s += 1;
         }
-        let inside = pairs.iter().filter(|p| p.w > 0.0).count();
+        let inside = pw.iter().filter(|&&w| w > 0.0).count();
         PairList {
-            pairs,
+            i: pi,
+            j: pj,
+            w: pw,
+            f: pf,
             own,
             rev_start,
             rev,
@@ -356,12 +458,39 @@ impl PairList {
         self.built.len()
     }
 
-    /// Re-evaluates every stored pair at the current positions and smoothing lengths.
+    /// Re-evaluates every stored pair at the current positions and smoothing lengths (pairs
+    /// now beyond the support get W = F = 0), with the widest vector instructions the
+    /// processor has.
     pub fn refresh<K: Kernel + ?Sized>(&mut self, x: &[f64], y: &[f64], sml: &[f64], kernel: &K) {
+        self.refresh_with(Simd::detect(), x, y, sml, kernel);
+    }
+
+    /// [`PairList::refresh`] with the instruction set given: every choice gives the same bits
+    /// (tested); `simd` beyond what the processor supports falls back to the baseline.
+    pub fn refresh_with<K: Kernel + ?Sized>(
+        &mut self,
+        simd: Simd,
+        x: &[f64],
+        y: &[f64],
+        sml: &[f64],
+        kernel: &K,
+    ) {
+        let simd = simd.min(Simd::detect());
         self.inside = self
-            .pairs
-            .par_chunks_mut(4096)
-            .map(|chunk| refresh_chunk(chunk, x, y, sml, kernel))
+            .i
+            .par_chunks(PAIR_CHUNK)
+            .zip(self.j.par_chunks(PAIR_CHUNK))
+            .zip(self.w.par_chunks_mut(PAIR_CHUNK))
+            .zip(self.f.par_chunks_mut(PAIR_CHUNK))
+            .map(|(((i, j), w), f)| match simd {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `simd` is AVX-512 only if the processor supports it (checked above).
+                Simd::Avx512 => unsafe { refresh_span_avx512(i, j, w, f, x, y, sml, kernel) },
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `simd` is AVX2 only if the processor supports it (checked above).
+                Simd::Avx2 => unsafe { refresh_span_avx2(i, j, w, f, x, y, sml, kernel) },
+                _ => refresh_span(i, j, w, f, x, y, sml, kernel),
+            })
             .sum();
     }
 
@@ -372,46 +501,61 @@ impl PairList {
 
     /// Number of stored unordered pairs (within the support or the skin).
     pub fn len(&self) -> usize {
-        self.pairs.len()
+        self.i.len()
     }
 
     /// True when no two particles interact.
     pub fn is_empty(&self) -> bool {
-        self.pairs.is_empty()
+        self.i.is_empty()
     }
 
-    /// The pairs whose lower particle is `k` (the partner is each pair's `j`).
+    /// The pairs whose lower particle is `k` (the partner is each pair's `j`), as indices.
     #[inline]
-    pub fn own(&self, k: usize) -> &[Pair] {
-        &self.pairs[self.own[k] as usize..self.own[k + 1] as usize]
+    pub fn own(&self, k: usize) -> std::ops::Range<usize> {
+        self.own[k] as usize..self.own[k + 1] as usize
     }
 
-    /// The pairs whose higher particle is `k`, ascending (the partner is each pair's `i`).
+    /// The pairs whose lower particle lies in `particles` (contiguous: the pairs are sorted by
+    /// it), as indices.
     #[inline]
-    pub fn others(&self, k: usize) -> impl Iterator<Item = &Pair> {
-        self.rev[self.rev_start[k] as usize..self.rev_start[k + 1] as usize]
-            .iter()
-            .map(|&q| &self.pairs[q as usize])
+    pub fn own_span(&self, particles: std::ops::Range<usize>) -> std::ops::Range<usize> {
+        self.own[particles.start] as usize..self.own[particles.end] as usize
+    }
+
+    /// The pairs whose higher particle is `k`, ascending (the partner is each pair's `i`), as
+    /// indices.
+    #[inline]
+    pub fn others(&self, k: usize) -> &[u32] {
+        &self.rev[self.rev_start[k] as usize..self.rev_start[k + 1] as usize]
+    }
+
+    /// Pair `q`.
+    #[inline]
+    pub fn get(&self, q: usize) -> Pair {
+        Pair {
+            i: self.i[q],
+            j: self.j[q],
+            w: self.w[q],
+            f: self.f[q],
+        }
     }
 
     /// Σ over the pairs of `k` of `term(pair, partner)`, own pairs first then the others, each
-    /// in stored order (so the sum's bits do not depend on threads). `term` returns values, so
-    /// the accumulators stay in registers.
-    #[inline]
+    /// in stored order (so the sum's bits do not depend on threads). For tests and one-off
+    /// sums; the step's passes are sweeps ([`crate::sph::sweep`]).
     pub fn sum_of<const N: usize>(
         &self,
         k: usize,
         term: impl Fn(&Pair, usize) -> [f64; N],
     ) -> [f64; N] {
         let mut a = [0.0; N];
-        for p in self.own(k) {
-            let t = term(p, p.j as usize);
-            for c in 0..N {
-                a[c] += t[c];
-            }
-        }
-        for p in self.others(k) {
-            let t = term(p, p.i as usize);
+        let own = self.own(k).map(|q| (q, self.j[q]));
+        let others = self
+            .others(k)
+            .iter()
+            .map(|&q| (q as usize, self.i[q as usize]));
+        for (q, partner) in own.chain(others) {
+            let t = term(&self.get(q), partner as usize);
             for c in 0..N {
                 a[c] += t[c];
             }

@@ -27,7 +27,7 @@ impl Kernel for Gaussian {
         std::f64::consts::FRAC_1_PI / (h * h)
     }
 
-    #[inline]
+    #[inline(always)]
     fn value_and_factor(&self, r2: f64, h: f64) -> (f64, f64) {
         let inv_h2 = 1.0 / (h * h);
         let w = exp_neg(-r2 * inv_h2) * inv_h2 * std::f64::consts::FRAC_1_PI;
@@ -39,7 +39,7 @@ impl Kernel for Gaussian {
 /// |r| ≤ ln 2 / 2 and a degree-12 Taylor polynomial of e^r (truncation < 2e-17, evaluated
 /// by Estrin's scheme), then the exponent bits. Plain arithmetic, so the same bits on every machine; within 2 ulp of libm's
 /// `exp` (tested), several times cheaper because it is inlined into the pair loop.
-#[inline]
+#[inline(always)]
 pub fn exp_neg(x: f64) -> f64 {
     // Branch-free so that loops over many pairs vectorise: below −700 the result is flushed to 0
     // by a select at the end.

@@ -17,7 +17,7 @@ impl Kernel for WendlandC2 {
         7.0 / (4.0 * std::f64::consts::PI) / (h * h)
     }
 
-    #[inline]
+    #[inline(always)]
     fn value_and_factor(&self, r2: f64, h: f64) -> (f64, f64) {
         let inv_h2 = 1.0 / (h * h);
         let q = (r2 * inv_h2).sqrt();
