@@ -49,8 +49,8 @@ fn particles(n: usize, p: &DynParams) -> Particles {
 }
 
 const STAGES: [&str; 6] = [
-    "neighbour list",
-    "kernel + density",
+    "neighbours (refresh or rebuild)",
+    "density",
     "limits",
     "velocity gradient + stress",
     "force",

@@ -27,7 +27,7 @@ use super::neighbours::PairList;
 const MIN_RANGE: usize = 8192;
 
 /// The particle ranges of a sweep over `n` particles on the current rayon pool: one per thread,
-/// two per thread when the ranges stay above [`MIN_RANGE`] (so a thread slowed by another
+/// two per thread when the ranges stay above `MIN_RANGE` (8 192) (so a thread slowed by another
 /// tenant of the machine can hand work over). The results do not depend on this split.
 pub fn ranges(n: usize) -> Vec<Range<usize>> {
     let threads = rayon::current_num_threads().max(1);
