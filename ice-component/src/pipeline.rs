@@ -321,20 +321,17 @@ impl Dynamics {
             u: &p.u,
             v: &p.v,
         };
-        pieces
-            .into_par_iter()
-            .map(|((((r, elastic), stress), sm), acc)| {
-                let mut yielding = 0;
-                velocity_gradient_sweep(moving, pairs, vol, r, acc, |o, k, grad| {
-                    let u = vep.update(elastic[o], grad, conc[k], dt);
-                    elastic[o] = u.elastic;
-                    stress[o] = u.total;
-                    sm[o] = stress_over_m2(conc[k], thickness[k], dens[k], u.total);
-                    yielding += usize::from(u.yielded);
-                });
-                yielding
-            })
-            .sum()
+        sweep::sum_pieces(pieces, |((((r, elastic), stress), sm), acc)| {
+            let mut yielding = 0;
+            velocity_gradient_sweep(moving, pairs, vol, r, acc, |o, k, grad| {
+                let u = vep.update(elastic[o], grad, conc[k], dt);
+                elastic[o] = u.elastic;
+                stress[o] = u.total;
+                sm[o] = stress_over_m2(conc[k], thickness[k], dens[k], u.total);
+                yielding += usize::from(u.yielded);
+            });
+            yielding
+        })
     }
 
     /// Stage 6: internal stress divergence.
@@ -362,25 +359,28 @@ impl Dynamics {
         // Sample and check the forcing of every particle in one pass, before anything moves.
         let n = p.len();
         self.samples.resize(n, Sample::default());
-        let ok = self
-            .samples
-            .par_iter_mut()
-            .zip(p.x.par_iter().zip(p.y.par_iter()))
-            .with_min_len(1024)
-            .map(|(s, (&x, &y))| match forcing.sample(x, y, t) {
-                Some(f)
-                    if f.wind
-                        .iter()
-                        .chain(&f.current)
-                        .chain(&f.slope)
-                        .all(|c| c.is_finite()) =>
-                {
-                    *s = f;
-                    true
+        let ranges = sweep::ranges(n);
+        let pieces: Vec<_> = ranges
+            .iter()
+            .cloned()
+            .zip(sweep::split(&mut self.samples, &ranges))
+            .collect();
+        let (px, py) = (&p.x, &p.y);
+        let ok = sweep::reduce_pieces(
+            pieces,
+            || true,
+            |(r, samples)| {
+                let mut ok = true;
+                for (s, k) in samples.iter_mut().zip(r) {
+                    match forcing.sample(px[k], py[k], t) {
+                        Some(f) if finite_sample(&f) => *s = f,
+                        _ => ok = false,
+                    }
                 }
-                _ => false,
-            })
-            .reduce(|| true, |a, b| a && b);
+                ok
+            },
+            |a, b| a && b,
+        );
         if !ok {
             return Err(forcing_error(p, forcing, t));
         }
@@ -391,53 +391,67 @@ impl Dynamics {
         let pairs = &self.pairs;
         let (thickness, conc, dens, stress, sml) =
             (&p.thickness, &p.conc, &p.dens, &p.stress, &p.sml);
+        let pieces: Vec<_> = ranges
+            .iter()
+            .cloned()
+            .zip(sweep::split(&mut p.x, &ranges))
+            .zip(sweep::split(&mut p.y, &ranges))
+            .zip(sweep::split(&mut p.u, &ranges))
+            .zip(sweep::split(&mut p.v, &ranges))
+            .collect();
         // (coast contacts, shortest drag time scale, any particle outside, every state value
         // finite, drift of the pair list) in one reduction; counts, minima, maxima and flags do
         // not depend on the reduction order.
-        let (contacts, tau_min, outside, finite, drift) = p
-            .x
-            .par_iter_mut()
-            .zip(p.y.par_iter_mut())
-            .zip(p.u.par_iter_mut().zip(p.v.par_iter_mut()))
-            .enumerate()
-            .with_min_len(1024)
-            .map(|(k, ((x, y), (u, v)))| {
-                let f = samples[k];
-                let mut vel = implicit_velocity(params, [*u, *v], thickness[k], &f, acc[k], dt);
-                let (ex, ey) = (f.current[0] - vel[0], f.current[1] - vel[1]);
-                let dw = (ex * ex + ey * ey).sqrt();
-                let tau = params.rho_ice * thickness[k] / (params.rho_water * params.c_water * dw);
-                let mut pos = [*x, *y];
-                let contact = domain.advance(&mut pos, &mut vel, dt, params.coast_slip);
-                (*x, *y, *u, *v) = (pos[0], pos[1], vel[0], vel[1]);
-                let finite = pos
-                    .iter()
-                    .chain(&vel)
-                    .chain(&stress[k])
-                    .all(|c| c.is_finite())
-                    && thickness[k].is_finite()
-                    && conc[k].is_finite()
-                    && dens[k].is_finite();
-                (
-                    usize::from(contact),
-                    tau,
-                    !domain.contains(pos[0], pos[1]),
-                    finite,
-                    pairs.drift_of(k, pos[0], pos[1], sml[k]),
-                )
-            })
-            .reduce(
-                || (0, f64::INFINITY, false, true, Drift::NONE),
-                |a, b| {
-                    (
-                        a.0 + b.0,
-                        a.1.min(b.1),
-                        a.2 || b.2,
-                        a.3 && b.3,
-                        Drift::merge(a.4, b.4),
-                    )
-                },
-            );
+        type Summary = (usize, f64, bool, bool, Drift);
+        let combine = |a: Summary, b: Summary| -> Summary {
+            (
+                a.0 + b.0,
+                a.1.min(b.1),
+                a.2 || b.2,
+                a.3 && b.3,
+                Drift::merge(a.4, b.4),
+            )
+        };
+        let none = || (0, f64::INFINITY, false, true, Drift::NONE);
+        let (contacts, tau_min, outside, finite, drift) = sweep::reduce_pieces(
+            pieces,
+            none,
+            |((((r, xs), ys), us), vs)| {
+                let mut sum = none();
+                for (o, k) in r.enumerate() {
+                    let (x, y, u, v) = (&mut xs[o], &mut ys[o], &mut us[o], &mut vs[o]);
+                    let f = samples[k];
+                    let mut vel = implicit_velocity(params, [*u, *v], thickness[k], &f, acc[k], dt);
+                    let (ex, ey) = (f.current[0] - vel[0], f.current[1] - vel[1]);
+                    let dw = (ex * ex + ey * ey).sqrt();
+                    let tau =
+                        params.rho_ice * thickness[k] / (params.rho_water * params.c_water * dw);
+                    let mut pos = [*x, *y];
+                    let contact = domain.advance(&mut pos, &mut vel, dt, params.coast_slip);
+                    (*x, *y, *u, *v) = (pos[0], pos[1], vel[0], vel[1]);
+                    let finite = pos
+                        .iter()
+                        .chain(&vel)
+                        .chain(&stress[k])
+                        .all(|c| c.is_finite())
+                        && thickness[k].is_finite()
+                        && conc[k].is_finite()
+                        && dens[k].is_finite();
+                    sum = combine(
+                        sum,
+                        (
+                            usize::from(contact),
+                            tau,
+                            !domain.contains(pos[0], pos[1]),
+                            finite,
+                            pairs.drift_of(k, pos[0], pos[1], sml[k]),
+                        ),
+                    );
+                }
+                sum
+            },
+            combine,
+        );
         if !finite {
             check_finite(p, rep.substeps)?;
         }
@@ -452,6 +466,16 @@ impl Dynamics {
         }
         Ok(())
     }
+}
+
+/// True if every component of a forcing sample is finite.
+#[inline]
+fn finite_sample(f: &Sample) -> bool {
+    f.wind
+        .iter()
+        .chain(&f.current)
+        .chain(&f.slope)
+        .all(|c| c.is_finite())
 }
 
 /// The error for the first particle whose forcing is missing or not finite.

@@ -11,8 +11,6 @@
 
 use std::ops::Range;
 
-use rayon::prelude::*;
-
 use crate::sph::{PairList, Particles, sweep};
 
 /// Positions and velocities of the particles: what the velocity gradient reads (a view, so
@@ -107,7 +105,7 @@ pub fn internal_acceleration(
         .zip(sweep::split(out, &ranges))
         .zip(sweep::split(scratch, &ranges))
         .collect();
-    pieces.into_par_iter().for_each(|((r, out), acc)| {
+    sweep::sum_pieces(pieces, |((r, out), acc)| {
         sweep::sweep(
             pairs,
             r,
@@ -116,5 +114,6 @@ pub fn internal_acceleration(
             |q| force_terms(p, pairs, sm, q),
             |o, _, a| out[o] = a,
         );
+        0
     });
 }

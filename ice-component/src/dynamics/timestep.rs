@@ -9,8 +9,6 @@
 //! Water drag and Coriolis are implicit and do not limit the step; the drag time scale
 //! ρ_i h/(ρ_w c_w |ΔV|) is reported for information. Every limit is multiplied by `cfl`.
 
-use rayon::prelude::*;
-
 use super::params::DynParams;
 use crate::sph::Particles;
 
@@ -43,13 +41,19 @@ impl Limits {
 
 /// The limits for the particles as they are; `coast_cell` is the mask cell size, if any.
 pub fn limits(p: &DynParams, particles: &Particles, coast_cell: Option<f64>) -> Limits {
-    let (h_min, v2_max) = particles
-        .sml
-        .par_iter()
-        .zip(particles.u.par_iter().zip(particles.v.par_iter()))
-        .with_min_len(4096)
-        .map(|(h, (u, v))| (*h, u * u + v * v))
-        .reduce(|| (f64::INFINITY, 0.0), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+    let n = particles.len();
+    let ranges = crate::sph::sweep::ranges(n);
+    let (sml, u, v) = (&particles.sml, &particles.u, &particles.v);
+    let (h_min, v2_max) = crate::sph::sweep::reduce_pieces(
+        ranges,
+        || (f64::INFINITY, 0.0),
+        |r| {
+            r.fold((f64::INFINITY, 0.0f64), |(h, w), k| {
+                (h.min(sml[k]), w.max(u[k] * u[k] + v[k] * v[k]))
+            })
+        },
+        |a, b| (a.0.min(b.0), a.1.max(b.1)),
+    );
     let v_max = v2_max.sqrt();
     let wave = ((p.bulk_modulus + p.shear_modulus) / p.rho_ice).sqrt();
     let nu = (p.shear_viscosity + p.bulk_viscosity) / p.rho_ice;

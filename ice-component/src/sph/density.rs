@@ -3,8 +3,6 @@
 
 use std::ops::Range;
 
-use rayon::prelude::*;
-
 use super::kernel::Kernel;
 use super::neighbours::PairList;
 use super::particles::Particles;
@@ -23,7 +21,7 @@ pub fn mass_density(p: &mut Particles, pairs: &PairList, kernel: &dyn Kernel) {
         .zip(sweep::split(&mut p.dens, &ranges))
         .zip(sweep::split(&mut acc, &ranges))
         .collect();
-    pieces.into_par_iter().for_each(|((r, dens), acc)| {
+    sweep::sum_pieces(pieces, |((r, dens), acc)| {
         sweep::sweep(
             pairs,
             r,
@@ -35,6 +33,7 @@ pub fn mass_density(p: &mut Particles, pairs: &PairList, kernel: &dyn Kernel) {
             },
             |o, k, [sum]| dens[o] = mass[k] * kernel.self_value(sml[k]) + sum,
         );
+        0
     });
 }
 
@@ -146,7 +145,7 @@ pub fn update<K: Kernel + ?Sized>(
         )
         .collect();
     let (mass, sml, sml0, dens0) = (&p.mass, &p.sml, &p.sml0, &p.dens0);
-    pieces.into_par_iter().for_each(|pc| {
+    sweep::sum_pieces(pieces, |pc| {
         sweep::sweep(
             pairs,
             pc.r,
@@ -171,6 +170,7 @@ pub fn update<K: Kernel + ?Sized>(
                 pc.vol[o] = mass[k] / m;
             },
         );
+        0
     });
     std::mem::swap(&mut p.sml, &mut scratch.sml);
 }

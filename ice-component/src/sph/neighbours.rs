@@ -203,9 +203,6 @@ impl Drift {
 /// Particles per parallel work item (fixed, so the work split does not depend on threads).
 const CHUNK: usize = 512;
 
-/// Pairs per parallel work item of the refresh.
-const PAIR_CHUNK: usize = 8192;
-
 /// Re-evaluates the pairs (`i`, `j`) into (`w`, `f`) at the positions and smoothing lengths
 /// given; returns how many are within the support. One straight loop over the pair columns,
 /// so that it vectorises (the indices are clamped into range, which every stored index already
@@ -476,22 +473,24 @@ impl PairList {
         kernel: &K,
     ) {
         let simd = simd.min(Simd::detect());
-        self.inside = self
-            .i
-            .par_chunks(PAIR_CHUNK)
-            .zip(self.j.par_chunks(PAIR_CHUNK))
-            .zip(self.w.par_chunks_mut(PAIR_CHUNK))
-            .zip(self.f.par_chunks_mut(PAIR_CHUNK))
-            .map(|(((i, j), w), f)| match simd {
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: `simd` is AVX-512 only if the processor supports it (checked above).
-                Simd::Avx512 => unsafe { refresh_span_avx512(i, j, w, f, x, y, sml, kernel) },
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: `simd` is AVX2 only if the processor supports it (checked above).
-                Simd::Avx2 => unsafe { refresh_span_avx2(i, j, w, f, x, y, sml, kernel) },
-                _ => refresh_span(i, j, w, f, x, y, sml, kernel),
-            })
-            .sum();
+        // One piece per sweep range: each thread then tends to refresh the pairs it sums.
+        let ranges = super::sweep::ranges(self.built.len());
+        let spans: Vec<_> = ranges.iter().map(|r| self.own_span(r.clone())).collect();
+        let pieces: Vec<_> = spans
+            .iter()
+            .map(|s| (&self.i[s.clone()], &self.j[s.clone()]))
+            .zip(super::sweep::split(&mut self.w, &spans))
+            .zip(super::sweep::split(&mut self.f, &spans))
+            .collect();
+        self.inside = super::sweep::sum_pieces(pieces, |(((i, j), w), f)| match simd {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `simd` is AVX-512 only if the processor supports it (checked above).
+            Simd::Avx512 => unsafe { refresh_span_avx512(i, j, w, f, x, y, sml, kernel) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `simd` is AVX2 only if the processor supports it (checked above).
+            Simd::Avx2 => unsafe { refresh_span_avx2(i, j, w, f, x, y, sml, kernel) },
+            _ => refresh_span(i, j, w, f, x, y, sml, kernel),
+        });
     }
 
     /// Pairs within the support at the last evaluation.

@@ -19,6 +19,10 @@
 //! once more for the few pairs that cross a range boundary) and the pairs are read in order.
 
 use std::ops::Range;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
 
 use super::neighbours::PairList;
 
@@ -40,6 +44,52 @@ pub fn ranges(n: usize) -> Vec<Range<usize>> {
     (0..parts)
         .map(|t| t * n / parts..(t + 1) * n / parts)
         .collect()
+}
+
+/// Longest a thread that has finished its piece of a pass waits, spinning, for the others.
+const SPIN: Duration = Duration::from_micros(200);
+
+/// Runs `f` on every piece in parallel (one work item each) and combines the results with
+/// `op` (which must not depend on the order of its operands' combination: sums of integers,
+/// minima, maxima, flags — so the result does not depend on threads either).
+///
+/// A thread that finishes its piece when no piece is left to start spins (at most 200 µs)
+/// until the others are done, as OpenMP runtimes do at a barrier: rayon would let it go to
+/// sleep after a few µs of idling, and waking it for the next pass costs tens of µs on a
+/// virtual machine — about one sleep and wake per pass was measured here (`perf stat -e
+/// context-switches`), which held the 2-thread speed-up of the step at ~10⁴ particles to
+/// ~1.6. Timing only: the results do not depend on it.
+pub fn reduce_pieces<T: Send, R: Send>(
+    pieces: Vec<T>,
+    identity: impl Fn() -> R + Sync + Send,
+    f: impl Fn(T) -> R + Sync,
+    op: impl Fn(R, R) -> R + Sync + Send,
+) -> R {
+    let total = pieces.len();
+    let (started, finished) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    pieces
+        .into_par_iter()
+        .with_max_len(1)
+        .map(|piece| {
+            started.fetch_add(1, Ordering::Relaxed);
+            let r = f(piece);
+            finished.fetch_add(1, Ordering::AcqRel);
+            let t0 = Instant::now();
+            // Only while every piece has been taken: otherwise this thread should take one.
+            while started.load(Ordering::Relaxed) == total
+                && finished.load(Ordering::Acquire) < total
+                && t0.elapsed() < SPIN
+            {
+                std::hint::spin_loop();
+            }
+            r
+        })
+        .reduce(identity, op)
+}
+
+/// [`reduce_pieces`] summing counts.
+pub fn sum_pieces<T: Send>(pieces: Vec<T>, f: impl Fn(T) -> usize + Sync) -> usize {
+    reduce_pieces(pieces, || 0, f, |a, b| a + b)
 }
 
 /// `v` cut into the pieces of `ranges` (contiguous and ascending, covering `v`).
