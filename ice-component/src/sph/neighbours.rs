@@ -243,41 +243,40 @@ fn refresh_span<K: Kernel + ?Sized>(
     inside
 }
 
-/// [`refresh_span`] compiled for AVX-512 (8 pairs per instruction). The same IEEE operations
+/// [`refresh_span`] compiled with more vector instructions enabled: the same IEEE operations
 /// in the same order as the baseline build — Rust never fuses a multiply and an add on its
 /// own — so the same bits.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512dq")]
-#[allow(clippy::too_many_arguments)]
-fn refresh_span_avx512<K: Kernel + ?Sized>(
-    i: &[u32],
-    j: &[u32],
-    w: &mut [f64],
-    f: &mut [f64],
-    x: &[f64],
-    y: &[f64],
-    sml: &[f64],
-    kernel: &K,
-) -> usize {
-    refresh_span(i, j, w, f, x, y, sml, kernel)
+macro_rules! refresh_span_with {
+    ($name:ident, $features:literal, $doc:literal) => {
+        #[doc = $doc]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        #[allow(clippy::too_many_arguments)]
+        fn $name<K: Kernel + ?Sized>(
+            i: &[u32],
+            j: &[u32],
+            w: &mut [f64],
+            f: &mut [f64],
+            x: &[f64],
+            y: &[f64],
+            sml: &[f64],
+            kernel: &K,
+        ) -> usize {
+            refresh_span(i, j, w, f, x, y, sml, kernel)
+        }
+    };
 }
 
-/// [`refresh_span`] compiled for AVX2 (4 pairs per instruction); same bits, as above.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-fn refresh_span_avx2<K: Kernel + ?Sized>(
-    i: &[u32],
-    j: &[u32],
-    w: &mut [f64],
-    f: &mut [f64],
-    x: &[f64],
-    y: &[f64],
-    sml: &[f64],
-    kernel: &K,
-) -> usize {
-    refresh_span(i, j, w, f, x, y, sml, kernel)
-}
+refresh_span_with!(
+    refresh_span_avx512,
+    "avx512f,avx512vl,avx512dq",
+    "[`refresh_span`] for AVX-512 (8 pairs per instruction); the same bits."
+);
+refresh_span_with!(
+    refresh_span_avx2,
+    "avx2",
+    "[`refresh_span`] for AVX2 (4 pairs per instruction); the same bits."
+);
 
 /// The widest vector instructions this processor has, for the pair refresh (ordered from
 /// narrowest to widest).
