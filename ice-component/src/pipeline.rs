@@ -144,8 +144,10 @@ pub struct Dynamics {
     density: DensityScratch,
     s_over_m2: Vec<[f64; 3]>,
     samples: Vec<Sample>,
-    grad: Vec<[f64; 4]>,
+    /// Partial sums of the velocity-gradient sweep.
+    grad_scratch: Vec<[f64; 4]>,
     acc: Vec<[f64; 2]>,
+    /// Partial sums of the force sweep.
     acc_scratch: Vec<[f64; 2]>,
 }
 
@@ -174,7 +176,7 @@ impl Dynamics {
             density: DensityScratch::default(),
             s_over_m2: Vec::new(),
             samples: Vec::new(),
-            grad: Vec::new(),
+            grad_scratch: Vec::new(),
             acc: Vec::new(),
             acc_scratch: Vec::new(),
         })
@@ -302,7 +304,7 @@ impl Dynamics {
     pub fn velocity_gradient_and_stress(&mut self, p: &mut Particles, dt: f64) -> usize {
         let n = p.len();
         self.s_over_m2.resize(n, [0.0; 3]);
-        self.grad.resize(n, [0.0; 4]);
+        self.grad_scratch.resize(n, [0.0; 4]);
         let ranges = sweep::ranges(n);
         let pieces: Vec<_> = ranges
             .iter()
@@ -310,7 +312,7 @@ impl Dynamics {
             .zip(sweep::split(&mut p.elastic, &ranges))
             .zip(sweep::split(&mut p.stress, &ranges))
             .zip(sweep::split(&mut self.s_over_m2, &ranges))
-            .zip(sweep::split(&mut self.grad, &ranges))
+            .zip(sweep::split(&mut self.grad_scratch, &ranges))
             .collect();
         let vep = rheology::Vep::new(&self.params);
         let (pairs, vol) = (&self.pairs, &self.vol);
