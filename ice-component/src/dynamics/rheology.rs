@@ -28,31 +28,21 @@ pub struct StressUpdate {
 /// Ratio of the tension cut-off to the compressive strength.
 pub const TENSILE_RATIO: f64 = 0.05;
 
-/// The rheology's constants, taken from the parameters once per pass (the friction angle's
-/// sine and cosine are not recomputed per particle).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Vep {
-    shear_modulus: f64,
-    bulk_modulus: f64,
-    shear_viscosity: f64,
-    bulk_viscosity: f64,
-    p_star: f64,
-    c_strength: f64,
+/// The rheology of one pass: the parameters with the friction angle's sine and cosine
+/// computed once (not per particle).
+#[derive(Clone, Copy, Debug)]
+pub struct Vep<'a> {
+    p: &'a DynParams,
     sin_phi: f64,
     cos_phi: f64,
 }
 
-impl Vep {
-    /// The constants of `p`.
-    pub fn new(p: &DynParams) -> Vep {
+impl<'a> Vep<'a> {
+    /// The rheology of `p`.
+    pub fn new(p: &'a DynParams) -> Vep<'a> {
         let (sin_phi, cos_phi) = p.friction_angle_deg.to_radians().sin_cos();
         Vep {
-            shear_modulus: p.shear_modulus,
-            bulk_modulus: p.bulk_modulus,
-            shear_viscosity: p.shear_viscosity,
-            bulk_viscosity: p.bulk_viscosity,
-            p_star: p.p_star,
-            c_strength: p.c_strength,
+            p,
             sin_phi,
             cos_phi,
         }
@@ -68,20 +58,19 @@ impl Vep {
         let (dxx, dyy) = (exx - 0.5 * tr, eyy - 0.5 * tr);
         let w = 0.5 * (uy - vx);
         let [sxx, syy, sxy] = elastic;
-        let (g, k) = (self.shear_modulus, self.bulk_modulus);
+        let (g, k) = (self.p.shear_modulus, self.p.bulk_modulus);
         let e = [
             sxx + dt * (2.0 * g * dxx + k * tr + 2.0 * w * sxy),
             syy + dt * (2.0 * g * dyy + k * tr - 2.0 * w * sxy),
             sxy + dt * (2.0 * g * exy + w * (syy - sxx)),
         ];
-        let (eta, zeta) = (self.shear_viscosity, self.bulk_viscosity);
+        let (eta, zeta) = (self.p.shear_viscosity, self.p.bulk_viscosity);
         let t = [
             e[0] + 2.0 * eta * dxx + zeta * tr,
             e[1] + 2.0 * eta * dyy + zeta * tr,
             e[2] + 2.0 * eta * exy,
         ];
-        // P/h of DynParams::strength_pa.
-        let strength = self.p_star * (-self.c_strength * (1.0 - conc)).exp();
+        let strength = self.p.strength_pa(conc);
         let (sin_phi, cos_phi) = (self.sin_phi, self.cos_phi);
         let cohesion = strength * (1.0 - sin_phi) / (2.0 * cos_phi);
         let p_mean = 0.5 * (t[0] + t[1]);

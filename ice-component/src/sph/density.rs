@@ -22,19 +22,34 @@ pub fn mass_density(p: &mut Particles, pairs: &PairList, kernel: &dyn Kernel) {
         .zip(sweep::split(&mut acc, &ranges))
         .collect();
     sweep::sum_pieces(pieces, |((r, dens), acc)| {
-        sweep::sweep(
-            pairs,
-            r,
-            acc,
-            |q, _| [mass[pairs.i[q] as usize] * pairs.w[q]],
-            |q| {
-                let (i, j, w) = (pairs.i[q] as usize, pairs.j[q] as usize, pairs.w[q]);
-                ([mass[j] * w], [mass[i] * w])
-            },
-            |o, k, [sum]| dens[o] = mass[k] * kernel.self_value(sml[k]) + sum,
-        );
+        mass_sweep(pairs, mass, r, acc, |o, k, sum| {
+            dens[o] = mass[k] * kernel.self_value(sml[k]) + sum;
+        });
         0
     });
+}
+
+/// Sweeps Σ_j m_j W_ij (the pair part of eq. 15) over the particles `r` with the kernel
+/// values stored in `pairs`, calling `finish(o, k, sum)` for each k = `r.start + o` in order.
+#[inline]
+fn mass_sweep(
+    pairs: &PairList,
+    mass: &[f64],
+    r: Range<usize>,
+    acc: &mut [[f64; 1]],
+    mut finish: impl FnMut(usize, usize, f64),
+) {
+    sweep::sweep(
+        pairs,
+        r,
+        acc,
+        |q, _| [mass[pairs.i[q] as usize] * pairs.w[q]],
+        |q| {
+            let (i, j, w) = (pairs.i[q] as usize, pairs.j[q] as usize, pairs.w[q]);
+            ([mass[j] * w], [mass[i] * w])
+        },
+        |o, k, [sum]| finish(o, k, sum),
+    );
 }
 
 /// (N, h) of eq. 16-17 for mass density `m` and thickness `h`: N = M/(ρ_i h); where N would
@@ -146,30 +161,20 @@ pub fn update<K: Kernel + ?Sized>(
         .collect();
     let (mass, sml, sml0, dens0) = (&p.mass, &p.sml, &p.sml0, &p.dens0);
     sweep::sum_pieces(pieces, |pc| {
-        sweep::sweep(
-            pairs,
-            pc.r,
-            pc.acc,
-            |q, _| [mass[pairs.i[q] as usize] * pairs.w[q]],
-            |q| {
-                let (i, j, w) = (pairs.i[q] as usize, pairs.j[q] as usize, pairs.w[q]);
-                ([mass[j] * w], [mass[i] * w])
-            },
-            |o, k, [sum]| {
-                let m = mass[k] * kernel.self_value(sml[k]) + sum;
-                pc.dens[o] = m;
-                (pc.conc[o], pc.thickness[o]) = capped(m, pc.thickness[o], c.rho_ice, c.n_max);
-                pc.sml[o] = relaxed_sml(
-                    sml[k],
-                    sml0[k],
-                    dens0[k],
-                    m,
-                    c.sml_ratio_max,
-                    c.sml_relaxation,
-                );
-                pc.vol[o] = mass[k] / m;
-            },
-        );
+        mass_sweep(pairs, mass, pc.r, pc.acc, |o, k, sum| {
+            let m = mass[k] * kernel.self_value(sml[k]) + sum;
+            pc.dens[o] = m;
+            (pc.conc[o], pc.thickness[o]) = capped(m, pc.thickness[o], c.rho_ice, c.n_max);
+            pc.sml[o] = relaxed_sml(
+                sml[k],
+                sml0[k],
+                dens0[k],
+                m,
+                c.sml_ratio_max,
+                c.sml_relaxation,
+            );
+            pc.vol[o] = mass[k] / m;
+        });
         0
     });
     std::mem::swap(&mut p.sml, &mut scratch.sml);
