@@ -4,6 +4,7 @@
 //! and never touch files, clocks or transports; [`coupling`] is the only module that speaks the
 //! `interfaces` contract; the `seaice` binary decides what to do with errors.
 
+pub mod app;
 pub mod coupling;
 pub mod driver;
 pub mod dynamics;

@@ -42,9 +42,15 @@ pub enum ColumnRunError {
         /// Cause.
         source: ThermoError,
     },
-    /// A step did not conserve energy.
+    /// A termination request (SIGINT/SIGTERM) stopped the run.
+    #[error("at {time}: interrupted (SIGINT/SIGTERM)")]
+    Interrupted {
+        /// UTC time reached.
+        time: String,
+    },
+    /// A step did not conserve energy (or its residual is not a number).
     #[error(
-        "at {time}: energy residual {residual:e} W/m² exceeds the bar of {MAX_RESIDUAL:e} W/m²"
+        "at {time}: energy residual {residual:e} W/m² exceeds the bar of {MAX_RESIDUAL:e} W/m² (a NaN residual means a non-finite state)"
     )]
     Budget {
         /// UTC time.
@@ -83,8 +89,28 @@ fn record(col: &Column, t: f64, fluxes: Fluxes, top: f64, bottom: f64, res: f64)
     }
 }
 
+/// A column run: the records computed, and why it stopped early, if it did.
+#[derive(Debug)]
+pub struct ColumnRun {
+    /// Records up to the last completed step (the first is the initial state; when the run
+    /// stopped early the last one closes the interrupted interval at the last good step).
+    pub records: Vec<Record>,
+    /// Why the run stopped before its end (`None`: it completed).
+    pub stopped: Option<ColumnRunError>,
+}
+
 /// Runs the scene; the first record is the initial state (fluxes zero).
 pub fn run_column(scene: &ColumnScene) -> Result<Vec<Record>, ColumnRunError> {
+    let run = run_column_until(scene, &|| false);
+    match run.stopped {
+        None => Ok(run.records),
+        Some(e) => Err(e),
+    }
+}
+
+/// Runs the scene until its end, a failing step or `stop()` returning true (checked before
+/// every step); the records computed so far are kept in every case.
+pub fn run_column_until(scene: &ColumnScene, stop: &dyn Fn() -> bool) -> ColumnRun {
     let p = &scene.params;
     let mut col = Column::linear(p, scene.h0, scene.t_surface0_c);
     let steps = (scene.duration_s / scene.dt_s).round() as usize;
@@ -99,22 +125,37 @@ pub fn run_column(scene: &ColumnScene) -> Result<Vec<Record>, ColumnRunError> {
     )];
     let (mut acc, mut top, mut bottom, mut worst, mut n) =
         (Fluxes::default(), 0.0, 0.0, 0.0f64, 0usize);
+    let mut stopped = None;
     for k in 0..steps {
         let t = scene.start_s + k as f64 * scene.dt_s;
-        let r: StepReport =
-            step(p, &mut col, &scene.forcing_at(t), scene.dt_s).map_err(|source| {
-                ColumnRunError::Step {
-                    time: crate::scene::time::format_utc(t),
+        let time = || crate::scene::time::format_utc(t);
+        if stop() {
+            stopped = Some(ColumnRunError::Interrupted { time: time() });
+            break;
+        }
+        let before = col.clone();
+        let r: StepReport = match step(p, &mut col, &scene.forcing_at(t), scene.dt_s) {
+            Ok(r) => r,
+            Err(source) => {
+                col = before;
+                stopped = Some(ColumnRunError::Step {
+                    time: time(),
                     source,
-                }
-            })?;
+                });
+                break;
+            }
+        };
         // The paper's literal ρL is not the energy of salty ice, so its budget cannot close; the
         // residual is still reported (and written), the run is stopped only in enthalpy mode.
-        if p.latent == LatentHeat::Enthalpy && r.energy_residual.abs() > MAX_RESIDUAL {
-            return Err(ColumnRunError::Budget {
-                time: crate::scene::time::format_utc(t),
+        // A NaN residual fails in both modes (written so that NaN cannot pass the comparison).
+        let within = r.energy_residual.abs() <= MAX_RESIDUAL;
+        if !r.energy_residual.is_finite() || (p.latent == LatentHeat::Enthalpy && !within) {
+            col = before;
+            stopped = Some(ColumnRunError::Budget {
+                time: time(),
                 residual: r.energy_residual,
             });
+            break;
         }
         add(&mut acc, &r.fluxes, 1.0);
         top += r.dh_top;
@@ -128,5 +169,15 @@ pub fn run_column(scene: &ColumnScene) -> Result<Vec<Record>, ColumnRunError> {
             (acc, top, bottom, worst, n) = (Fluxes::default(), 0.0, 0.0, 0.0, 0);
         }
     }
-    Ok(out)
+    if stopped.is_some() && n > 0 {
+        // Close the interrupted interval at the last good step.
+        let t_last = out[out.len() - 1].time_s + n as f64 * scene.dt_s;
+        let mut mean = Fluxes::default();
+        add(&mut mean, &acc, 1.0 / n as f64);
+        out.push(record(&col, t_last, mean, top, bottom, worst));
+    }
+    ColumnRun {
+        records: out,
+        stopped,
+    }
 }

@@ -53,6 +53,9 @@ pub struct DynRun {
     pub substeps: usize,
     /// Coast contacts in all.
     pub coast_contacts: usize,
+    /// Why the run stopped before its end (`None`: it completed); the snapshots are those
+    /// completed before.
+    pub stopped: Option<DynRunError>,
 }
 
 /// Why a dynamics run stopped.
@@ -66,9 +69,15 @@ pub enum DynRunError {
         /// Cause.
         source: DynError,
     },
-    /// Mass not conserved.
+    /// A termination request (SIGINT/SIGTERM) stopped the run.
+    #[error("at {time}: interrupted (SIGINT/SIGTERM)")]
+    Interrupted {
+        /// UTC time reached.
+        time: String,
+    },
+    /// Mass not conserved (or its residual is not a number).
     #[error(
-        "at {time}: mass budget residual {residual:e} (relative) exceeds {MAX_MASS_RESIDUAL:e}"
+        "at {time}: mass budget residual {residual:e} (relative) exceeds {MAX_MASS_RESIDUAL:e} (a NaN residual means a non-finite state)"
     )]
     Mass {
         /// UTC time.
@@ -118,6 +127,21 @@ pub fn run_dynamics_with(
     scene: &DynScene,
     forcing: &dyn DynForcing,
 ) -> Result<DynRun, DynRunError> {
+    let mut run = run_dynamics_until(scene, forcing, &|| false)?;
+    match run.stopped.take() {
+        None => Ok(run),
+        Some(e) => Err(e),
+    }
+}
+
+/// Runs the scene until its end, a failing step or `stop()` returning true (checked before
+/// every step). A run that stops early returns `Ok` with the snapshots completed so far and
+/// the reason in [`DynRun::stopped`]; `Err` only when the dynamics cannot start.
+pub fn run_dynamics_until(
+    scene: &DynScene,
+    forcing: &dyn DynForcing,
+    stop: &dyn Fn() -> bool,
+) -> Result<DynRun, DynRunError> {
     let mut d = Dynamics::new(scene.params.clone(), scene.domain.clone()).map_err(|source| {
         DynRunError::Step {
             time: format_utc(scene.start_s),
@@ -130,25 +154,36 @@ pub fn run_dynamics_with(
     let per_snapshot = (scene.output_interval_s / scene.dt_s).round() as usize;
     let mut snapshots = vec![snapshot(scene, &d, &p, scene.start_s, 0.0, 0, 0)];
     let (mut outflow, mut substeps, mut since, mut contacts) = (0.0, 0, 0, 0);
+    let mut stopped = None;
     for s in 0..steps {
         let t = s as f64 * scene.dt_s;
         let time = || format_utc(scene.start_s + t);
-        let rep = d
-            .step(&mut p, forcing, t, scene.dt_s)
-            .map_err(|source| DynRunError::Step {
-                time: time(),
-                source,
-            })?;
+        if stop() {
+            stopped = Some(DynRunError::Interrupted { time: time() });
+            break;
+        }
+        let rep = match d.step(&mut p, forcing, t, scene.dt_s) {
+            Ok(rep) => rep,
+            Err(source) => {
+                stopped = Some(DynRunError::Step {
+                    time: time(),
+                    source,
+                });
+                break;
+            }
+        };
         outflow += rep.outflow_mass;
         substeps += rep.substeps;
         since += rep.substeps;
         contacts += rep.coast_contacts;
         let residual = (p.total_mass() + outflow - m0) / m0;
-        if residual.abs() > MAX_MASS_RESIDUAL {
-            return Err(DynRunError::Mass {
+        // A NaN residual fails too.
+        if residual.is_nan() || residual.abs() > MAX_MASS_RESIDUAL {
+            stopped = Some(DynRunError::Mass {
                 time: time(),
                 residual,
             });
+            break;
         }
         if (s + 1) % per_snapshot == 0 || s + 1 == steps {
             let t_end = scene.start_s + (s + 1) as f64 * scene.dt_s;
@@ -163,5 +198,6 @@ pub fn run_dynamics_with(
         steps,
         substeps,
         coast_contacts: contacts,
+        stopped,
     })
 }

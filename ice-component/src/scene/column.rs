@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::time::parse_utc;
-use super::{Ctx, RawHeader, SceneError, Timing, parse_toml, read_scene, timing};
+use super::{Ctx, KeyRange, RawHeader, SceneError, Timing, parse_toml, read_scene, timing};
 use crate::thermo::column::ColumnForcing;
 use crate::thermo::params::{
     Albedo, LatentHeat, Longwave, Salinity, SurfaceTemperature, ThermoParams,
@@ -289,10 +289,58 @@ pub fn parse_column_scene(text: &str, path: &Path) -> Result<ColumnScene, SceneE
     })
 }
 
+/// Allowed range and unit of each numeric `[physics]` key of a column scene, as the user writes
+/// it (temperatures in kelvin). Physically generous bounds: a value outside is a typo or a unit
+/// mistake, not a regime the model should silently run.
+pub const PHYSICS_RANGES: [KeyRange; 24] = [
+    ("rho_ice", 700.0, 1000.0, "kg/m³"),
+    ("c_ice", 1000.0, 5000.0, "J/(kg K)"),
+    ("latent_fusion", 1e5, 5e5, "J/kg"),
+    ("latent_sublimation", 2e6, 3.5e6, "J/kg"),
+    ("k_ice", 0.5, 5.0, "W/(m K)"),
+    ("beta_brine", 0.0, 1.0, "W/(m ppt)"),
+    ("k_min", 0.01, 5.0, "W/(m K)"),
+    ("mu_liquidus", 0.01, 0.1, "°C/ppt"),
+    ("emissivity_ice", 0.5, 1.0, ""),
+    ("c_h", 0.0, 0.01, ""),
+    ("c_e", 0.0, 0.01, ""),
+    ("rho_air", 0.5, 2.0, "kg/m³"),
+    ("cp_air", 900.0, 1100.0, "J/(kg K)"),
+    ("solar_constant", 0.0, 1500.0, "W/m²"),
+    ("transparency", 0.0, 1.0, ""),
+    ("air_mass", 1.0, 40.0, ""),
+    ("penetrating_fraction", 0.0, 1.0, ""),
+    ("extinction", 0.1, 100.0, "1/m"),
+    (
+        "ocean_heat_flux",
+        OCEAN_HEAT_FLUX.0,
+        OCEAN_HEAT_FLUX.1,
+        "W/m²",
+    ),
+    ("base_temperature_k", 268.15, KELVIN, "K"),
+    ("min_layered_thickness", 0.001, 0.5, "m"),
+    ("prescribed_surface_temperature_k", 180.0, KELVIN, "K"),
+    ("new_ice_salinity", 0.0, 40.0, "ppt"),
+    ("layers", 0.0, 200.0, "layers"),
+];
+
+/// Allowed ice salinity, ppt (sea water is ≈ 35; ice holds less).
+const SALINITY: (f64, f64) = (0.0, 40.0);
+
+/// Allowed ocean heat flux into the ice base, W/m² (scene parameter and CSV column alike):
+/// observed values are 0-50 W/m²; a few hundred bound a warm inflow.
+pub const OCEAN_HEAT_FLUX: (f64, f64) = (-100.0, 500.0);
+
+fn physics_range(c: &Ctx<'_>, key: &str, v: f64) -> Result<f64, SceneError> {
+    c.keyed_range(&PHYSICS_RANGES, "physics", key, v)
+}
+
 fn physics(c: &Ctx<'_>, r: RawPhysics) -> Result<ThermoParams, SceneError> {
     let mut p = ThermoParams::default();
     macro_rules! set {
-        ($($f:ident),*) => { $( if let Some(v) = r.$f { p.$f = v; } )* };
+        ($($f:ident),*) => { $( if let Some(v) = r.$f {
+            p.$f = physics_range(c, stringify!($f), v)?;
+        } )* };
     }
     set!(
         rho_ice,
@@ -316,17 +364,22 @@ fn physics(c: &Ctx<'_>, r: RawPhysics) -> Result<ThermoParams, SceneError> {
         min_layered_thickness
     );
     if let Some(n) = r.layers {
+        physics_range(c, "layers", n as f64)?;
         p.layers = n;
     }
-    if r.air_mass.is_some() {
-        p.air_mass = r.air_mass;
+    if let Some(m) = r.air_mass {
+        p.air_mass = Some(physics_range(c, "air_mass", m)?);
     }
-    p.new_ice_salinity = r.new_ice_salinity;
+    if let Some(s) = r.new_ice_salinity {
+        p.new_ice_salinity = Some(physics_range(c, "new_ice_salinity", s)?);
+    }
     if let Some(t) = r.base_temperature_k {
-        p.base_temperature = t - KELVIN;
+        p.base_temperature = physics_range(c, "base_temperature_k", t)? - KELVIN;
     }
     if let Some(t) = r.prescribed_surface_temperature_k {
-        p.surface = SurfaceTemperature::Prescribed(t - KELVIN);
+        p.surface = SurfaceTemperature::Prescribed(
+            physics_range(c, "prescribed_surface_temperature_k", t)? - KELVIN,
+        );
     }
     match r.latent.as_deref() {
         None | Some("enthalpy") => p.latent = LatentHeat::Enthalpy,
@@ -344,17 +397,41 @@ fn physics(c: &Ctx<'_>, r: RawPhysics) -> Result<ThermoParams, SceneError> {
             })
         };
         p.salinity = match s.kind.as_str() {
-            "uniform" => Salinity::Uniform(need(s.value, "value")?),
+            "uniform" => Salinity::Uniform(c.range(
+                "physics.salinity.value",
+                need(s.value, "value")?,
+                SALINITY.0,
+                SALINITY.1,
+                "ppt",
+            )?),
             "bl99" => Salinity::Bl99 {
-                s_max: need(s.s_max, "s_max")?,
+                s_max: c.range(
+                    "physics.salinity.s_max",
+                    need(s.s_max, "s_max")?,
+                    SALINITY.0,
+                    SALINITY.1,
+                    "ppt",
+                )?,
             },
-            "per-layer" => Salinity::PerLayer(s.values.ok_or_else(|| {
-                c.field(
-                    "physics.salinity.values",
-                    "missing",
-                    "required for kind \"per-layer\"",
-                )
-            })?),
+            "per-layer" => {
+                let values = s.values.ok_or_else(|| {
+                    c.field(
+                        "physics.salinity.values",
+                        "missing",
+                        "required for kind \"per-layer\"",
+                    )
+                })?;
+                for (k, &v) in values.iter().enumerate() {
+                    c.range(
+                        &format!("physics.salinity.values[{k}]"),
+                        v,
+                        SALINITY.0,
+                        SALINITY.1,
+                        "ppt",
+                    )?;
+                }
+                Salinity::PerLayer(values)
+            }
             other => {
                 return Err(c.field(
                     "physics.salinity.kind",
@@ -367,16 +444,34 @@ fn physics(c: &Ctx<'_>, r: RawPhysics) -> Result<ThermoParams, SceneError> {
     if let Some(a) = r.albedo {
         let d = (0.06, 0.57);
         p.albedo = match a.kind.as_str() {
-            "constant" => Albedo::Constant(a.value.ok_or_else(|| {
-                c.field(
-                    "physics.albedo.value",
-                    "missing",
-                    "required for kind \"constant\"",
-                )
-            })?),
+            "constant" => Albedo::Constant(c.range(
+                "physics.albedo.value",
+                a.value.ok_or_else(|| {
+                    c.field(
+                        "physics.albedo.value",
+                        "missing",
+                        "required for kind \"constant\"",
+                    )
+                })?,
+                0.0,
+                1.0,
+                "",
+            )?),
             "thin-ice" => Albedo::ThinIce {
-                open_water: a.open_water.unwrap_or(d.0),
-                thick_ice: a.thick_ice.unwrap_or(d.1),
+                open_water: c.range(
+                    "physics.albedo.open_water",
+                    a.open_water.unwrap_or(d.0),
+                    0.0,
+                    1.0,
+                    "",
+                )?,
+                thick_ice: c.range(
+                    "physics.albedo.thick_ice",
+                    a.thick_ice.unwrap_or(d.1),
+                    0.0,
+                    1.0,
+                    "",
+                )?,
             },
             other => {
                 return Err(c.field("physics.albedo.kind", other, "\"constant\" or \"thin-ice\""));
@@ -387,14 +482,33 @@ fn physics(c: &Ctx<'_>, r: RawPhysics) -> Result<ThermoParams, SceneError> {
         p.longwave = match l.kind.as_str() {
             "cice" => Longwave::Cice,
             "paper" => Longwave::Paper {
-                k: l.k.unwrap_or(0.0017),
-                emissivity_air: l.emissivity_air.unwrap_or(0.765),
+                k: c.range(
+                    "physics.longwave.k",
+                    l.k.unwrap_or(0.0017),
+                    0.0,
+                    0.05,
+                    "per tenth²",
+                )?,
+                emissivity_air: c.range(
+                    "physics.longwave.emissivity_air",
+                    l.emissivity_air.unwrap_or(0.765),
+                    0.0,
+                    1.0,
+                    "",
+                )?,
             },
             other => return Err(c.field("physics.longwave.kind", other, "\"cice\" or \"paper\"")),
         };
     }
-    p.validate()
-        .map_err(|e| c.field(&format!("physics.{}", e.name), e.value, e.allowed))?;
+    p.validate().map_err(|e| match e.name {
+        // The only parameter the user writes in another unit (kelvin).
+        "base_temperature" => c.field(
+            "physics.base_temperature_k",
+            e.value + KELVIN,
+            "must lie in [268.15, 273.15] K",
+        ),
+        name => c.field(&format!("physics.{name}"), e.value, e.allowed),
+    })?;
     Ok(p)
 }
 
@@ -407,7 +521,7 @@ fn weather_checked(
     sw: Option<f64>,
     lw: Option<f64>,
     qo: Option<f64>,
-) -> Result<Weather, String> {
+) -> Result<Weather, BadWeather> {
     Ok(Weather {
         wind: check_value("wind_m_s", wind, 0.0, 100.0, "m/s")?,
         t_air_c: check_value("t_air_k", t_air_k, 180.0, 330.0, "K")? - KELVIN,
@@ -420,16 +534,44 @@ fn weather_checked(
             .map(|v| check_value("lw_down_w_m2", v, 0.0, 800.0, "W/m²"))
             .transpose()?,
         q_ocean: qo
-            .map(|v| check_value("q_ocean_w_m2", v, -2000.0, 2000.0, "W/m²"))
+            .map(|v| {
+                check_value(
+                    "q_ocean_w_m2",
+                    v,
+                    OCEAN_HEAT_FLUX.0,
+                    OCEAN_HEAT_FLUX.1,
+                    "W/m²",
+                )
+            })
             .transpose()?,
     })
 }
 
-fn check_value(name: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, String> {
+/// A weather value outside its range: the column name, the value, what is allowed.
+#[derive(Debug)]
+struct BadWeather(&'static str, f64, String);
+
+impl std::fmt::Display for BadWeather {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} = {}: {}", self.0, self.1, self.2)
+    }
+}
+
+fn check_value(
+    name: &'static str,
+    v: f64,
+    lo: f64,
+    hi: f64,
+    unit: &str,
+) -> Result<f64, BadWeather> {
     if v.is_finite() && (lo..=hi).contains(&v) {
         Ok(v)
     } else {
-        Err(format!("{name} = {v}: must lie in [{lo}, {hi}] {unit}"))
+        Err(BadWeather(
+            name,
+            v,
+            format!("must lie in [{lo}, {hi}] {unit}"),
+        ))
     }
 }
 
@@ -459,7 +601,9 @@ fn forcing(
                 r.lw_down_w_m2,
                 r.q_ocean_w_m2,
             )
-            .map_err(|e| c.field("forcing", &e, "see the message"))?;
+            .map_err(|BadWeather(name, v, allowed)| {
+                c.field(&format!("forcing.{name}"), v, &allowed)
+            })?;
             Ok(ColumnForcingSeries::Constant(w))
         }
         "csv" => {
@@ -472,12 +616,19 @@ fn forcing(
                 path: csv_path.clone(),
                 source,
             })?;
-            let series = parse_weather_csv(&text, &csv_path)?;
+            let (series, row_lines) = parse_weather_csv_lines(&text, &csv_path)?;
             let (first, last) = (series[0].0, series[series.len() - 1].0);
             if first > start || last < end {
+                // Point at the row that falls short: the first if the series starts late, else
+                // the last.
+                let line = if first > start {
+                    row_lines[0]
+                } else {
+                    row_lines[row_lines.len() - 1]
+                };
                 return Err(SceneError::Csv {
                     path: csv_path,
-                    line: 0,
+                    line,
                     message: format!(
                         "the series covers {} to {}, but the run needs {} to {}",
                         super::time::format_utc(first),
@@ -509,6 +660,17 @@ pub const CSV_COLUMNS: [&str; 8] = [
 /// [`CSV_COLUMNS`] required, the rest optional), one row per time, times in UTC ISO 8601 and
 /// strictly increasing.
 pub fn parse_weather_csv(text: &str, path: &Path) -> Result<Vec<(f64, Weather)>, SceneError> {
+    parse_weather_csv_lines(text, path).map(|(series, _)| series)
+}
+
+/// A weather series: (s since 1970-01-01 UTC, weather) in time order.
+type WeatherSeries = Vec<(f64, Weather)>;
+
+/// [`parse_weather_csv`], also giving the 1-based file line of each row.
+fn parse_weather_csv_lines(
+    text: &str,
+    path: &Path,
+) -> Result<(WeatherSeries, Vec<usize>), SceneError> {
     let err = |line: usize, message: String| SceneError::Csv {
         path: path.to_path_buf(),
         line,
@@ -533,6 +695,18 @@ pub fn parse_weather_csv(text: &str, path: &Path) -> Result<Vec<(f64, Weather)>,
             ));
         }
     }
+    for (k, name) in cols.iter().enumerate() {
+        if cols[..k].contains(name) {
+            return Err(err(
+                hline + 1,
+                format!(
+                    "column {name:?} appears twice (columns {} and {})",
+                    cols[..k].iter().position(|c| c == name).unwrap_or(0) + 1,
+                    k + 1
+                ),
+            ));
+        }
+    }
     let idx = |name: &str| cols.iter().position(|c| *c == name);
     let mut req = [0usize; 5];
     for (k, name) in CSV_COLUMNS[..5].iter().enumerate() {
@@ -541,6 +715,7 @@ pub fn parse_weather_csv(text: &str, path: &Path) -> Result<Vec<(f64, Weather)>,
     }
     let opt: Vec<Option<usize>> = CSV_COLUMNS[5..].iter().map(|n| idx(n)).collect();
     let mut out: Vec<(f64, Weather)> = Vec::new();
+    let mut row_lines = Vec::new();
     for (ln, line) in lines {
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
         if cells.len() != cols.len() {
@@ -574,7 +749,7 @@ pub fn parse_weather_csv(text: &str, path: &Path) -> Result<Vec<(f64, Weather)>,
             optv(opt[1])?,
             optv(opt[2])?,
         )
-        .map_err(|e| err(ln + 1, e))?;
+        .map_err(|e| err(ln + 1, format!("column {e}")))?;
         if let Some((prev, _)) = out.last()
             && t <= *prev
         {
@@ -584,9 +759,10 @@ pub fn parse_weather_csv(text: &str, path: &Path) -> Result<Vec<(f64, Weather)>,
             ));
         }
         out.push((t, w));
+        row_lines.push(ln + 1);
     }
     if out.len() < 2 {
         return Err(err(hline + 1, "a series needs at least two rows".into()));
     }
-    Ok(out)
+    Ok((out, row_lines))
 }

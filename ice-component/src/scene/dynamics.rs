@@ -11,11 +11,11 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::grid_file::{read_coastline, read_grid};
-use super::{Ctx, RawHeader, SceneError, Timing, parse_toml, read_scene, timing};
+use super::{Ctx, KeyRange, RawHeader, SceneError, Timing, parse_toml, read_scene, timing};
 use crate::dynamics::boundary::{Domain, LandMask};
 use crate::dynamics::forcing::Tidal;
 use crate::dynamics::geo::LocalProjection;
-use crate::dynamics::params::{DynParams, WindStress, coriolis_at};
+use crate::dynamics::params::{DynParams, OMEGA, WindStress, coriolis_at};
 use crate::sph::density::initialise;
 use crate::sph::interpolate::Grid2;
 use crate::sph::{KernelChoice, Particles};
@@ -158,18 +158,15 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
         dt_s,
         output_interval_s,
     } = timing(&c, &raw.scene, "dynamics", "", 3.0 * 3600.0)?;
-    let params = physics(
-        &c,
-        raw.physics,
-        0.5 * (raw.domain.lat_min + raw.domain.lat_max),
-    )?;
-
-    // Domain: the box snapped outward to the mask's cell edges.
+    // Domain first: the Coriolis parameter's default comes from its latitudes.
     let d = &raw.domain;
     let lon_min = c.range("domain.lon_min", d.lon_min, -180.0, 360.0, "degrees east")?;
     let lon_max = c.range("domain.lon_max", d.lon_max, lon_min, 360.0, "degrees east")?;
     let lat_min = c.range("domain.lat_min", d.lat_min, -89.0, 89.0, "degrees north")?;
     let lat_max = c.range("domain.lat_max", d.lat_max, lat_min, 89.0, "degrees north")?;
+    let params = physics(&c, raw.physics, 0.5 * (lat_min + lat_max))?;
+
+    // The box snapped outward to the mask's cell edges.
     let base = path.parent().unwrap_or(Path::new("."));
     let mask_path = base.join(&d.mask);
     let g = read_grid(&mask_path)?;
@@ -210,9 +207,10 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
             if v != 0.0 && v != 1.0 && v != 2.0 {
                 return Err(SceneError::Csv {
                     path: mask_path.clone(),
-                    line: 0,
+                    line: g.row_lines[j],
                     message: format!(
-                        "cell (i = {i}, j = {j}) holds {v}: a mask holds 1 (sea), 0 (land) or 2 (lake)"
+                        "column {} (cell i = {i}, j = {j}) holds {v}: a mask holds 1 (sea), 0 (land) or 2 (lake)",
+                        i + 1
                     ),
                 });
             }
@@ -406,6 +404,37 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
     })
 }
 
+/// Allowed range and unit of each numeric `[physics]` key of a dynamics scene. Physically
+/// generous bounds: a value outside is a typo or a unit mistake.
+pub const PHYSICS_RANGES: [KeyRange; 22] = [
+    ("rho_ice", 700.0, 1000.0, "kg/m³"),
+    ("rho_air", 0.5, 2.0, "kg/m³"),
+    ("c_air", 0.0, 0.01, ""),
+    ("rho_water", 990.0, 1050.0, "kg/m³"),
+    ("c_water", 0.0, 0.05, ""),
+    ("coriolis", -2.0 * OMEGA, 2.0 * OMEGA, "1/s"),
+    ("gravity", 9.0, 10.0, "m/s²"),
+    ("n_max", 0.5, 1.0, ""),
+    ("p_star", 0.0, 1e6, "N/m²"),
+    ("c_strength", 0.0, 100.0, ""),
+    ("friction_angle_deg", 1.0, 89.0, "degrees"),
+    ("shear_modulus", 0.0, 1e10, "Pa"),
+    ("bulk_modulus", 0.0, 1e10, "Pa"),
+    ("shear_viscosity", 0.0, 1e13, "Pa s"),
+    ("bulk_viscosity", 0.0, 1e13, "Pa s"),
+    ("kernel_cutoff", 1.0, 6.0, "smoothing lengths"),
+    ("sml_ratio_max", 1.0, 100.0, ""),
+    ("sml_relaxation", 1e-6, 1.0, ""),
+    ("neighbour_skin", 0.0, 3.0, "smoothing lengths"),
+    ("cfl", 1e-3, 1.0, ""),
+    ("max_substeps", 1.0, 1e6, "sub-steps"),
+    ("coast_slip", 0.0, 1.0, ""),
+];
+
+fn physics_range(c: &Ctx<'_>, key: &str, v: f64) -> Result<f64, SceneError> {
+    c.keyed_range(&PHYSICS_RANGES, "physics", key, v)
+}
+
 fn physics(c: &Ctx<'_>, r: RawPhysics, lat_deg: f64) -> Result<DynParams, SceneError> {
     let mut p = DynParams {
         coriolis: coriolis_at(lat_deg),
@@ -414,7 +443,7 @@ fn physics(c: &Ctx<'_>, r: RawPhysics, lat_deg: f64) -> Result<DynParams, SceneE
     macro_rules! set {
         ($($f:ident),*) => {$(
             if let Some(v) = r.$f {
-                p.$f = v;
+                p.$f = physics_range(c, stringify!($f), v)?;
             }
         )*};
     }
@@ -438,10 +467,18 @@ fn physics(c: &Ctx<'_>, r: RawPhysics, lat_deg: f64) -> Result<DynParams, SceneE
         sml_relaxation,
         neighbour_skin,
         cfl,
-        subcycle,
-        max_substeps,
         coast_slip
     );
+    if let Some(b) = r.subcycle {
+        p.subcycle = b;
+    }
+    if let Some(n) = r.max_substeps {
+        physics_range(c, "max_substeps", n as f64)?;
+        p.max_substeps = n;
+    }
+    if let Some(k) = r.kernel_cutoff {
+        physics_range(c, "kernel_cutoff", k)?;
+    }
     if let Some(w) = r.wind_stress {
         p.wind_stress = match w.as_str() {
             "absolute" => WindStress::Absolute,

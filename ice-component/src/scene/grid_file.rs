@@ -24,6 +24,8 @@ pub struct LonLatGrid {
     pub dlat: f64,
     /// Values, row-major from the south.
     pub values: Vec<f64>,
+    /// 1-based line of the file holding each row (south first), for errors about a cell.
+    pub row_lines: Vec<usize>,
 }
 
 fn csv_err(path: &Path, line: usize, message: String) -> SceneError {
@@ -48,6 +50,7 @@ pub fn parse_grid(text: &str, path: &Path) -> Result<LonLatGrid, SceneError> {
     let mut header = std::collections::HashMap::new();
     let mut values = Vec::new();
     let mut rows = 0usize;
+    let mut row_lines = Vec::new();
     let mut nx = None;
     for (i, line) in text.lines().enumerate() {
         let ln = i + 1;
@@ -116,6 +119,7 @@ pub fn parse_grid(text: &str, path: &Path) -> Result<LonLatGrid, SceneError> {
             ));
         }
         rows += 1;
+        row_lines.push(ln);
     }
     let get = |k: &str| {
         header
@@ -154,6 +158,7 @@ pub fn parse_grid(text: &str, path: &Path) -> Result<LonLatGrid, SceneError> {
         dlon,
         dlat,
         values,
+        row_lines,
     })
 }
 

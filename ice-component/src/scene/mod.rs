@@ -114,6 +114,18 @@ pub(crate) fn timing(
     let start_s = time::parse_utc(&h.start).map_err(|e| c.field("scene.start", &h.start, &e))?;
     let duration_s = c.range("scene.duration_h", h.duration_h, 1e-6, 24.0 * 366.0, "h")? * 3600.0;
     let dt_s = c.range("scene.dt_s", h.dt_s, 1e-3, 86_400.0, "s")?;
+    let steps = duration_s / dt_s;
+    if (steps - steps.round()).abs() > 1e-9 * steps.max(1.0) || steps.round() < 1.0 {
+        return Err(c.field(
+            "scene.duration_h",
+            h.duration_h,
+            &format!(
+                "must be a whole number of steps of dt_s = {dt_s} s ({steps:.4} steps; e.g. {} h or {} h)",
+                (steps.floor().max(1.0) * dt_s / 3600.0),
+                (steps.ceil().max(1.0) * dt_s / 3600.0)
+            ),
+        ));
+    }
     let output_interval_s = c.range(
         "scene.output_interval_s",
         h.output_interval_s.unwrap_or(default_interval_s),
@@ -137,6 +149,9 @@ pub(crate) fn timing(
     })
 }
 
+/// A key of a scene table with its allowed closed range and unit, as the user writes it.
+pub type KeyRange = (&'static str, f64, f64, &'static str);
+
 /// Names the scene file in errors about its fields.
 pub(crate) struct Ctx<'a> {
     pub(crate) path: &'a std::path::Path,
@@ -155,6 +170,22 @@ impl Ctx<'_> {
             value: value.to_string(),
             allowed: allowed.to_owned(),
         }
+    }
+
+    /// Checks `table.key = v` against the key's entry in `ranges` (a key without an entry is
+    /// only required to be finite).
+    pub(crate) fn keyed_range(
+        &self,
+        ranges: &[KeyRange],
+        table: &str,
+        key: &str,
+        v: f64,
+    ) -> Result<f64, SceneError> {
+        let (lo, hi, unit) = ranges
+            .iter()
+            .find(|r| r.0 == key)
+            .map_or((f64::MIN, f64::MAX, ""), |r| (r.1, r.2, r.3));
+        self.range(&format!("{table}.{key}"), v, lo, hi, unit)
     }
 
     pub(crate) fn range(

@@ -11,6 +11,16 @@ fn days_from_civil(y: i64, m: u32, d: u32) -> i64 {
     era * 146_097 + doe - 719_468
 }
 
+/// Days in month `m` (1-12) of year `y` (proleptic Gregorian calendar).
+fn days_in_month(y: i64, m: u32) -> u32 {
+    match m {
+        4 | 6 | 9 | 11 => 30,
+        2 if (y % 4 == 0 && y % 100 != 0) || y % 400 == 0 => 29,
+        2 => 28,
+        _ => 31,
+    }
+}
+
 /// Parses `YYYY-MM-DDTHH:MM:SSZ` (or `+00:00`); returns seconds since 1970-01-01 UTC.
 pub fn parse_utc(s: &str) -> Result<f64, String> {
     let bad = || format!("{s:?} is not a UTC time like 2000-01-24T00:40:00Z");
@@ -31,12 +41,13 @@ pub fn parse_utc(s: &str) -> Result<f64, String> {
     let h: u32 = t[0].parse().map_err(|_| bad())?;
     let mi: u32 = t[1].parse().map_err(|_| bad())?;
     let se: f64 = t[2].parse().map_err(|_| bad())?;
-    if !(1..=12).contains(&mo)
-        || !(1..=31).contains(&da)
-        || h > 23
-        || mi > 59
-        || !(0.0..60.0).contains(&se)
-    {
+    if (1..=12).contains(&mo) && !(1..=days_in_month(y, mo)).contains(&da) {
+        return Err(format!(
+            "{s:?}: {y:04}-{mo:02} has days 1 to {}, not {da}",
+            days_in_month(y, mo)
+        ));
+    }
+    if !(1..=12).contains(&mo) || h > 23 || mi > 59 || !(0.0..60.0).contains(&se) {
         return Err(bad());
     }
     Ok(days_from_civil(y, mo, da) as f64 * 86_400.0
@@ -67,6 +78,16 @@ mod tests {
         assert_eq!(parse_utc("1970-01-01T00:00:00+00:00").unwrap(), 0.0);
         assert_eq!(format_utc(948_674_400.0), "2000-01-24T00:40:00Z");
         assert!(parse_utc("2000-13-01T00:00:00Z").is_err());
+        // Day numbers beyond the month are refused, not rolled into the next month.
+        assert!(parse_utc("2000-02-31T00:00:00Z").is_err());
+        assert!(parse_utc("2001-02-29T00:00:00Z").is_err());
+        assert!(parse_utc("1900-02-29T00:00:00Z").is_err());
+        assert!(parse_utc("2000-04-31T00:00:00Z").is_err());
+        assert_eq!(
+            parse_utc("2000-02-29T00:00:00Z").unwrap() + 86_400.0,
+            parse_utc("2000-03-01T00:00:00Z").unwrap()
+        );
+        assert!(parse_utc("2000-12-31T23:59:59Z").is_ok());
         assert!(parse_utc("2000-01-24 00:40").is_err());
     }
 }

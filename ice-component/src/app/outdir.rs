@@ -1,0 +1,316 @@
+//! The output folder of a run: refused when it holds something else, files written under a
+//! staging name and moved in only when complete, and a manifest written first (status
+//! `running`) and last (`complete` or `incomplete` with the reason), so that no reader can take
+//! a truncated or stale file for a finished result.
+//!
+//! Layout of `DIR` after a run:
+//! - the output files, each complete (a file is written in `DIR/.partial/` and renamed into
+//!   `DIR` when its writer has returned);
+//! - `manifest.json`: tool and version, command line, scene, wall-clock start and end (UTC),
+//!   model-time start, end and reached, status, reason, and every output file with its size.
+//!
+//! A SIGKILL leaves the manifest at `running` and at most a staging file in `.partial/`.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+/// Name of the manifest file.
+pub const MANIFEST: &str = "manifest.json";
+/// Name of the staging folder inside the output folder.
+pub const STAGING: &str = ".partial";
+
+/// Why the output folder cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// The folder holds files from elsewhere.
+    #[error(
+        "{dir}: not empty ({what}); give --force to replace a previous seaice run's outputs, or choose another --out"
+    )]
+    NotEmpty {
+        /// Folder.
+        dir: PathBuf,
+        /// What it holds.
+        what: String,
+    },
+    /// `--force` was given, but the folder holds files no seaice run wrote.
+    #[error(
+        "{dir}: holds {what}, which its manifest does not list as a seaice output; not deleted even with --force (choose another --out)"
+    )]
+    Foreign {
+        /// Folder.
+        dir: PathBuf,
+        /// What it holds.
+        what: String,
+    },
+    /// A file operation failed.
+    #[error("{path}: {what}: {source}")]
+    Io {
+        /// Path.
+        path: PathBuf,
+        /// Operation.
+        what: &'static str,
+        /// Cause.
+        source: std::io::Error,
+    },
+}
+
+fn io<'a>(path: &'a Path, what: &'static str) -> impl FnOnce(std::io::Error) -> OutputError + 'a {
+    move |source| OutputError::Io {
+        path: path.to_path_buf(),
+        what,
+        source,
+    }
+}
+
+/// One output file in the manifest.
+#[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq)]
+pub struct OutputFile {
+    /// File name inside the output folder.
+    pub file: String,
+    /// Size, bytes.
+    pub bytes: u64,
+}
+
+/// Status of a run.
+#[derive(Clone, Copy, Debug, Serialize, serde::Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    /// Still running (or killed without a chance to say so).
+    Running,
+    /// Finished its whole model time; every output complete.
+    Complete,
+    /// Stopped early; the outputs hold what was computed up to `model_time_reached`.
+    Incomplete,
+}
+
+/// The run manifest (`manifest.json`).
+#[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq)]
+pub struct Manifest {
+    /// Always "seaice".
+    pub tool: String,
+    /// Version of the tool.
+    pub version: String,
+    /// The command line.
+    pub command: Vec<String>,
+    /// Scene file, as given.
+    pub scene: String,
+    /// Scene name.
+    pub scene_name: String,
+    /// Scene kind.
+    pub kind: String,
+    /// Wall-clock start, UTC.
+    pub started_utc: String,
+    /// Wall-clock end, UTC (empty while running).
+    pub finished_utc: String,
+    /// Model start, UTC.
+    pub model_start_utc: String,
+    /// Model end the scene asks for, UTC.
+    pub model_end_utc: String,
+    /// Model time the outputs reach, UTC (empty while running).
+    pub model_time_reached_utc: String,
+    /// Status.
+    pub status: Status,
+    /// Why the run is incomplete (empty otherwise).
+    pub reason: String,
+    /// Output files, each complete.
+    pub outputs: Vec<OutputFile>,
+    /// Units of the outputs (SI; temperatures of interfaces in kelvin).
+    pub units: String,
+}
+
+fn now_utc() -> String {
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64());
+    crate::scene::time::format_utc(t.floor())
+}
+
+impl Manifest {
+    /// A manifest for a run starting now.
+    pub fn start(
+        scene: &Path,
+        scene_name: &str,
+        kind: &str,
+        model_start_s: f64,
+        model_end_s: f64,
+    ) -> Self {
+        use crate::scene::time::format_utc;
+        Self {
+            tool: "seaice".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            command: std::env::args().collect(),
+            scene: scene.display().to_string(),
+            scene_name: scene_name.into(),
+            kind: kind.into(),
+            started_utc: now_utc(),
+            finished_utc: String::new(),
+            model_start_utc: format_utc(model_start_s),
+            model_end_utc: format_utc(model_end_s),
+            model_time_reached_utc: String::new(),
+            status: Status::Running,
+            reason: String::new(),
+            outputs: Vec::new(),
+            units: "SI (m, s, kg, W/m²); temperatures in the NetCDF files in kelvin, in the CSV and figures in °C as labelled".into(),
+        }
+    }
+}
+
+/// An output folder in use by a run.
+#[derive(Debug)]
+pub struct RunOutput {
+    dir: PathBuf,
+    staging: PathBuf,
+    manifest: Manifest,
+}
+
+/// Lists a folder's entries (names), sorted.
+fn entries(dir: &Path) -> Result<Vec<String>, OutputError> {
+    let mut v = Vec::new();
+    for e in std::fs::read_dir(dir).map_err(io(dir, "listing"))? {
+        let e = e.map_err(io(dir, "listing"))?;
+        v.push(e.file_name().to_string_lossy().into_owned());
+    }
+    v.sort();
+    Ok(v)
+}
+
+fn describe(names: &[String]) -> String {
+    let shown: Vec<&str> = names.iter().take(3).map(String::as_str).collect();
+    format!(
+        "{} entr{}: {}{}",
+        names.len(),
+        if names.len() == 1 { "y" } else { "ies" },
+        shown.join(", "),
+        if names.len() > 3 { ", …" } else { "" }
+    )
+}
+
+impl RunOutput {
+    /// Prepares `dir`: created if absent; if it holds anything, refused unless `force`, and with
+    /// `force` only a previous seaice run's outputs (those its manifest lists, the manifest and
+    /// the staging folder) are removed — anything else is refused. Writes the manifest with
+    /// status `running`.
+    pub fn create(dir: &Path, force: bool, manifest: Manifest) -> Result<Self, OutputError> {
+        if dir.exists() {
+            let names = entries(dir)?;
+            if !names.is_empty() {
+                if !force {
+                    return Err(OutputError::NotEmpty {
+                        dir: dir.to_path_buf(),
+                        what: describe(&names),
+                    });
+                }
+                let listed: Vec<String> = std::fs::read_to_string(dir.join(MANIFEST))
+                    .ok()
+                    .and_then(|t| serde_json::from_str::<Manifest>(&t).ok())
+                    .map(|m| m.outputs.into_iter().map(|o| o.file).collect())
+                    .unwrap_or_default();
+                let foreign: Vec<String> = names
+                    .iter()
+                    .filter(|n| {
+                        *n != MANIFEST
+                            && *n != STAGING
+                            && **n != format!(".{MANIFEST}.tmp")
+                            && !listed.contains(n)
+                    })
+                    .cloned()
+                    .collect();
+                if !foreign.is_empty() {
+                    return Err(OutputError::Foreign {
+                        dir: dir.to_path_buf(),
+                        what: describe(&foreign),
+                    });
+                }
+                // The manifest goes first: a folder without one is visibly not a finished run.
+                let m = dir.join(MANIFEST);
+                if m.exists() {
+                    std::fs::remove_file(&m).map_err(io(&m, "removing"))?;
+                }
+                for n in &listed {
+                    let p = dir.join(n);
+                    if p.exists() {
+                        std::fs::remove_file(&p).map_err(io(&p, "removing"))?;
+                    }
+                }
+            }
+        }
+        let staging = dir.join(STAGING);
+        if staging.exists() {
+            std::fs::remove_dir_all(&staging).map_err(io(&staging, "removing"))?;
+        }
+        std::fs::create_dir_all(&staging).map_err(io(&staging, "creating"))?;
+        let out = Self {
+            dir: dir.to_path_buf(),
+            staging,
+            manifest,
+        };
+        out.write_manifest()?;
+        Ok(out)
+    }
+
+    /// The folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Where writers put files before they are complete.
+    pub fn staging(&self) -> &Path {
+        &self.staging
+    }
+
+    /// Staging path of output `name`.
+    pub fn staged(&self, name: &str) -> PathBuf {
+        self.staging.join(name)
+    }
+
+    /// Moves every staged file (complete, since its writer returned) into the folder and lists
+    /// it in the manifest. Returns the final paths.
+    pub fn commit(&mut self, staged: &[PathBuf]) -> Result<Vec<PathBuf>, OutputError> {
+        let mut done = Vec::new();
+        for p in staged {
+            let name = p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let target = self.dir.join(&name);
+            let bytes = std::fs::metadata(p)
+                .map_err(io(p, "reading the size of"))?
+                .len();
+            std::fs::rename(p, &target).map_err(io(p, "moving into place"))?;
+            self.manifest.outputs.retain(|o| o.file != name);
+            self.manifest.outputs.push(OutputFile { file: name, bytes });
+            done.push(target);
+        }
+        self.write_manifest()?;
+        Ok(done)
+    }
+
+    /// Writes the manifest last: `reason` `None` for a complete run. Removes the staging folder.
+    pub fn finish(
+        mut self,
+        reached_s: f64,
+        reason: Option<String>,
+    ) -> Result<PathBuf, OutputError> {
+        self.manifest.finished_utc = now_utc();
+        self.manifest.model_time_reached_utc = crate::scene::time::format_utc(reached_s);
+        match reason {
+            None => self.manifest.status = Status::Complete,
+            Some(r) => {
+                self.manifest.status = Status::Incomplete;
+                self.manifest.reason = r;
+            }
+        }
+        std::fs::remove_dir_all(&self.staging).map_err(io(&self.staging, "removing"))?;
+        self.write_manifest()?;
+        Ok(self.dir.join(MANIFEST))
+    }
+
+    fn write_manifest(&self) -> Result<(), OutputError> {
+        let text = serde_json::to_string_pretty(&self.manifest).unwrap_or_default();
+        let tmp = self.dir.join(format!(".{MANIFEST}.tmp"));
+        std::fs::write(&tmp, text + "\n").map_err(io(&tmp, "writing"))?;
+        let m = self.dir.join(MANIFEST);
+        std::fs::rename(&tmp, &m).map_err(io(&m, "moving into place"))
+    }
+}
