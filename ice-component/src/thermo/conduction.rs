@@ -163,12 +163,19 @@ fn conduct_in(
         Top::Free { t_melt, .. } => (t_old[0].min(t_melt), false),
     };
     let mut capped = false;
+    // The surface was held at its melting point once and released because it then lost heat;
+    // from there on it is capped only at convergence (so it cannot flip-flop).
+    let mut released = false;
     iter_t.copy_from_slice(t_old);
     let mut change = f64::INFINITY;
+    // Iterations in all, and since the surface condition last changed (each such phase gets
+    // the full budget and its own relaxation schedule; there are at most three phases).
     let mut iterations = 0;
+    let mut sweep = 0;
     let mut converged = false;
-    while iterations < p.max_iterations {
+    while sweep < p.max_iterations {
         iterations += 1;
+        sweep += 1;
         for k in 0..n {
             let tk = iter_t[k].min(warm[k]);
             k_int[k] = conductivity(p, tk, s[k]);
@@ -210,8 +217,8 @@ fn conduct_in(
         thomas(lower, diag, upper, rhs, x);
         // Near the melting point the brine capacity changes by orders of magnitude between
         // iterates; if plain Picard has not settled, under-relax it.
-        if iterations > 10 {
-            let w = if iterations > 40 { 0.25 } else { 0.5 };
+        if sweep > 10 {
+            let w = if sweep > 40 { 0.25 } else { 0.5 };
             if !fixed_top {
                 x[0] = ts + w * (x[0] - ts);
             }
@@ -224,6 +231,25 @@ fn conduct_in(
             .fold(if fixed_top { 0.0 } else { (x[0] - ts).abs() }, f64::max);
         if !fixed_top {
             ts = x[0];
+        }
+        // An iterate with the surface above its melting point: hold the surface there for the
+        // rest of the solve and let the surplus melt it (Icepack's melting-surface branch).
+        // Iterating the free surface instead lets T_s run tens of degrees above melting while
+        // the top layer jumps across its melting point between iterates (where its capacity
+        // and conductivity change by orders of magnitude): a two-cycle that under-relaxation
+        // damps too slowly for air of 35-55 °C over thin ice.
+        if let Top::Free { t_melt, .. } = top
+            && !fixed_top
+            && !released
+            && ts > t_melt
+        {
+            ts = t_melt;
+            fixed_top = true;
+            capped = true;
+            iter_t.copy_from_slice(&x[1..]);
+            change = f64::INFINITY;
+            sweep = 0;
+            continue;
         }
         // Energy the coefficients of this iteration miss (the capacity at the previous iterate
         // against the enthalpy change to the new one, and the linearised surface balance);
@@ -245,7 +271,7 @@ fn conduct_in(
         // Without under-relaxation x solves the linear system exactly, so the fluxes and layer
         // energies agree and only the coefficient mismatch matters; relaxed iterates must also
         // have stopped moving.
-        let relaxed = iterations > 10;
+        let relaxed = sweep > 10;
         converged = change < 1e-9
             || ((if relaxed {
                 change < 1e-7
@@ -254,19 +280,32 @@ fn conduct_in(
             }) && mismatch() < 0.01 * p.flux_tolerance);
         iter_t.copy_from_slice(&x[1..]);
         if converged {
-            // Converged without the cap. If the surface came out above its melting point, hold
-            // it there and solve again: the balance is monotonic in T_s, so the surplus at the
-            // melting point is then positive and goes to surface melt.
-            if let Top::Free { t_melt, .. } = top
-                && !fixed_top
-                && ts > t_melt
-            {
-                ts = t_melt;
-                fixed_top = true;
-                capped = true;
-                change = f64::INFINITY;
-                converged = false;
-                continue;
+            if let Top::Free { flux, t_melt } = top {
+                if capped && !released {
+                    // Held at the melting point since an early iterate: if the converged
+                    // surface loses heat to the ice faster than the atmosphere supplies it,
+                    // that iterate overshot; release the surface and solve it free.
+                    if flux(ts).0 - g_top * (ts - iter_t[0]) < 0.0 {
+                        fixed_top = false;
+                        capped = false;
+                        released = true;
+                        change = f64::INFINITY;
+                        converged = false;
+                        sweep = 0;
+                        continue;
+                    }
+                } else if !fixed_top && ts > t_melt {
+                    // Released, then converged above the melting point: hold it there and
+                    // solve again; the balance is monotonic in T_s, so the surplus at the
+                    // melting point is then positive and goes to surface melt.
+                    ts = t_melt;
+                    fixed_top = true;
+                    capped = true;
+                    change = f64::INFINITY;
+                    converged = false;
+                    sweep = 0;
+                    continue;
+                }
             }
             break;
         }
