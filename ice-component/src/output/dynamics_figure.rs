@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-use super::figures::{FigureError, register_font};
+use super::figures::{FigureError, plot_range, register_font};
 use crate::driver::dynamics::{DynRun, Snapshot};
 use crate::scene::dynamics::DynScene;
 
@@ -42,6 +42,8 @@ where
 {
     let d = &scene.domain;
     let km = |m: f64| m / 1000.0;
+    let (x0, x1) = plot_range(km(d.x_min), km(d.x_max))?;
+    let (y0, y1) = plot_range(km(d.y_min), km(d.y_max))?;
     let title = format!(
         "{}  ({} particles)",
         crate::scene::time::format_utc(snap.time_s),
@@ -52,7 +54,7 @@ where
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(50)
-        .build_cartesian_2d(km(d.x_min)..km(d.x_max), km(d.y_min)..km(d.y_max))
+        .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
@@ -68,7 +70,7 @@ where
     chart
         .draw_series(cells.filter_map(|(i, j)| {
             let k = j * g.nx + i;
-            let h = snap.gridded.thickness[k]?;
+            let h = snap.gridded.thickness[k].filter(|h| h.is_finite())?;
             let (x, y) = g.node(i, j);
             Some(Rectangle::new(
                 [(km(x - hx), km(y - hy)), (km(x + hx), km(y + hy))],
@@ -106,6 +108,9 @@ where
             let (Some(u), Some(v)) = (snap.gridded.u[k], snap.gridded.v[k]) else {
                 continue;
             };
+            if !(u.is_finite() && v.is_finite()) {
+                continue;
+            }
             let (x, y) = g.node(i, j);
             let (x0, y0) = (km(x), km(y));
             let (x1, y1) = (x0 + v_scale * u, y0 + v_scale * v);
@@ -135,19 +140,25 @@ pub fn write_dynamics_figure(
         path: path.clone(),
         message,
     };
-    let first = &run.snapshots[0];
-    let last = &run.snapshots[run.snapshots.len() - 1];
-    let h_max = last.max_thickness.max(first.max_thickness).max(1e-3);
-    let v_max = run
-        .snapshots
-        .iter()
-        .map(|s| s.max_speed)
-        .fold(0.0, f64::max)
-        .max(1e-3);
+    let (Some(first), Some(last)) = (run.snapshots.first(), run.snapshots.last()) else {
+        return Err(fail("the run has no snapshots".into()));
+    };
+    // Colour and arrow scales from the finite values only.
+    let finite_max = |v: &mut dyn Iterator<Item = f64>| {
+        v.filter(|x| x.is_finite()).fold(0.0, f64::max).max(1e-3)
+    };
+    let h_max = finite_max(&mut [first.max_thickness, last.max_thickness].into_iter());
+    let v_max = finite_max(&mut run.snapshots.iter().map(|s| s.max_speed));
     // The fastest arrow spans two output cells.
     let v_scale = 2.0 * scene.grid.dx / 1000.0 / v_max;
-    let aspect =
-        (scene.domain.y_max - scene.domain.y_min) / (scene.domain.x_max - scene.domain.x_min);
+    let d = &scene.domain;
+    let (x0, x1) = plot_range(d.x_min, d.x_max).map_err(&fail)?;
+    let (y0, y1) = plot_range(d.y_min, d.y_max).map_err(&fail)?;
+    if !v_scale.is_finite() {
+        return Err(fail(format!("output grid spacing {} m", scene.grid.dx)));
+    }
+    // Height from the domain's aspect, clamped to 1:5-8:1 (240-6090 pixels).
+    let aspect = ((y1 - y0) / (x1 - x0)).clamp(0.2, 8.0);
     let w = 1500u32;
     let h = ((w as f64 / 2.0) * aspect + 90.0) as u32;
     {

@@ -47,32 +47,84 @@ const COLORS: [RGBColor; 10] = [
 
 type Series = (String, Vec<(f64, f64)>);
 
-fn bounds(series: &[Series]) -> (f64, f64, f64, f64) {
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for (_, pts) in series {
-        for &(x, y) in pts {
-            x0 = x0.min(x);
-            x1 = x1.max(x);
-            y0 = y0.min(y);
-            y1 = y1.max(y);
-        }
+/// A plotting range from the smallest and largest value of the data: finite and not empty (the
+/// plotting library loops forever over an infinite, NaN or, relative to its magnitude,
+/// vanishing range). A degenerate range [x, x] is widened to x ± max(1e-3 |x|, 0.5).
+pub(crate) fn plot_range(lo: f64, hi: f64) -> Result<(f64, f64), String> {
+    if !(lo.is_finite() && hi.is_finite()) || lo > hi {
+        return Err(format!("cannot plot the range [{lo}, {hi}]"));
     }
-    let pad = ((y1 - y0) * 0.08).max(1e-6);
-    (x0, x1.max(x0 + 1e-9), y0 - pad, y1 + pad)
+    let magnitude = lo.abs().max(hi.abs());
+    let (lo, hi) = if hi - lo < 1e-6 * magnitude.max(1.0) {
+        let mid = 0.5 * (lo + hi);
+        let half = (1e-3 * magnitude).max(0.5);
+        (mid - half, mid + half)
+    } else {
+        (lo, hi)
+    };
+    if (hi - lo).is_finite() {
+        Ok((lo, hi))
+    } else {
+        Err(format!("the range [{lo}, {hi}] is too wide to plot"))
+    }
+}
+
+/// The finite points of a series (a non-finite value is left out of the plot, not drawn).
+fn finite(pts: &[(f64, f64)]) -> impl Iterator<Item = (f64, f64)> + '_ {
+    pts.iter()
+        .copied()
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+}
+
+/// x and y ranges of a panel.
+type Ranges = ((f64, f64), (f64, f64));
+
+/// Axis ranges of the finite points, the y range padded by 8 %; `None` if there are none.
+fn bounds(series: &[Series]) -> Option<Result<Ranges, String>> {
+    let mut pts = series.iter().flat_map(|(_, pts)| finite(pts)).peekable();
+    pts.peek()?;
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y) in pts {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    Some((|| {
+        let x = plot_range(x0, x1)?;
+        let (y0, y1) = plot_range(y0, y1)?;
+        let pad = 0.08 * (y1 - y0);
+        Ok((x, plot_range(y0 - pad, y1 + pad)?))
+    })())
 }
 
 fn panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
-    title: &str,
-    y_label: &str,
-    series: &[Series],
+    (title, y_label, series, empty): &Panel,
 ) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
-    let (x0, x1, y0, y1) = bounds(series);
+    let Some(ranges) = bounds(series) else {
+        // Nothing to plot: say so in the figure instead of drawing axes over no data.
+        let (w, h) = area.dim_in_pixel();
+        area.draw(&Text::new(
+            title.to_string(),
+            (20, 14),
+            ("sans-serif", 22).into_font(),
+        ))
+        .map_err(|e| e.to_string())?;
+        area.draw(&Text::new(
+            empty.to_string(),
+            (w as i32 / 10, h as i32 / 2),
+            ("sans-serif", 20).into_font(),
+        ))
+        .map_err(|e| e.to_string())?;
+        return Ok(());
+    };
+    let ((x0, x1), (y0, y1)) = ranges?;
     let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 22))
+        .caption(*title, ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(70)
@@ -81,14 +133,14 @@ where
     chart
         .configure_mesh()
         .x_desc("hours since 2000-01-24 08:40 Beijing time")
-        .y_desc(y_label)
+        .y_desc(*y_label)
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(|e| e.to_string())?;
     for (k, (name, pts)) in series.iter().enumerate() {
         let color = COLORS[k % COLORS.len()];
         chart
-            .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
+            .draw_series(LineSeries::new(finite(pts), color.stroke_width(2)))
             .map_err(|e| e.to_string())?
             .label(name.clone())
             .legend(move |(x, y)| {
@@ -106,7 +158,10 @@ where
     Ok(())
 }
 
-fn draw(path: &Path, panels: &[(&str, &str, Vec<Series>)]) -> Result<(), FigureError> {
+/// One panel: title, y label, series, and what to say if there is nothing to plot.
+type Panel<'a> = (&'a str, &'a str, Vec<Series>, &'a str);
+
+fn draw(path: &Path, panels: &[Panel]) -> Result<(), FigureError> {
     register_font();
     let fail = |message: String| FigureError {
         path: path.to_path_buf(),
@@ -115,15 +170,18 @@ fn draw(path: &Path, panels: &[(&str, &str, Vec<Series>)]) -> Result<(), FigureE
     let root = BitMapBackend::new(path, (1000, 420 * panels.len() as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
     let areas = root.split_evenly((panels.len(), 1));
-    for (area, (title, y, series)) in areas.iter().zip(panels) {
-        panel(area, title, y, series).map_err(fail)?;
+    for (area, p) in areas.iter().zip(panels) {
+        panel(area, p).map_err(fail)?;
     }
     root.present().map_err(|e| fail(e.to_string()))?;
     Ok(())
 }
 
 /// Writes `fig3_heat_fluxes.png`, `fig4_net_flux_thickness.png`, `fig5_layer_temperatures.png`
-/// into `dir` (`emissivity` turns downward longwave into absorbed); returns their paths.
+/// into `dir` (`emissivity` turns downward longwave into absorbed); returns their paths. All
+/// three are always written: a panel with nothing to plot (no layers in a zero-layer run or
+/// after melt-out, no finite value) says so in place of its axes; non-finite values are left
+/// out of the lines; a range too wide to plot is an error.
 pub fn write_column_figures(
     dir: &Path,
     records: &[Record],
@@ -170,6 +228,7 @@ pub fn write_column_figures(
             )
         })
         .collect();
+    const NO_DATA: &str = "no finite values to plot";
     let out = [
         (
             dir.join("fig3_heat_fluxes.png"),
@@ -177,13 +236,19 @@ pub fn write_column_figures(
                 "Heat fluxes at the ice surface (cf. paper Fig. 3)",
                 "W/m²",
                 fluxes,
+                NO_DATA,
             )],
         ),
         (
             dir.join("fig4_net_flux_thickness.png"),
             vec![
-                ("Net surface heat flux (cf. paper Fig. 4)", "W/m²", net),
-                ("Ice thickness", "cm", thick),
+                (
+                    "Net surface heat flux (cf. paper Fig. 4)",
+                    "W/m²",
+                    net,
+                    NO_DATA,
+                ),
+                ("Ice thickness", "cm", thick, NO_DATA),
             ],
         ),
         (
@@ -192,6 +257,7 @@ pub fn write_column_figures(
                 "Ice temperature by layer, 1 = top (cf. paper Fig. 5)",
                 "°C",
                 layers,
+                "no layers: the zero-layer model (or open water) has no layer temperatures",
             )],
         ),
     ];
