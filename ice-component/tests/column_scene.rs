@@ -171,8 +171,8 @@ fn scene_errors_name_field_value_and_range() {
     let (f, v) = field_error(&GOOD.replace("lat_deg = 40.5", "lat_deg = 140.5"));
     assert_eq!((f.as_str(), v.as_str()), ("location.lat_deg", "140.5"));
     // Celsius where kelvin is required is caught by the range.
-    let (f, _) = field_error(&GOOD.replace("t_air_k = 263.15", "t_air_k = -10.0"));
-    assert_eq!(f, "forcing");
+    let (f, v) = field_error(&GOOD.replace("t_air_k = 263.15", "t_air_k = -10.0"));
+    assert_eq!((f.as_str(), v.as_str()), ("forcing.t_air_k", "-10"));
     let (f, _) =
         field_error(&GOOD.replace("dt_s = 600.0", "dt_s = 600.0\noutput_interval_s = 700.0"));
     assert_eq!(f, "scene.output_interval_s");

@@ -150,7 +150,7 @@ fn scene_errors_name_the_field_value_and_range() {
                 "kernel_cutoff = 3.0",
                 "kernel_cutoff = 3.0\nfriction_angle_deg = 95.0",
             ),
-            vec!["physics.friction_angle_deg = 95", "(0, 90)"],
+            vec!["physics.friction_angle_deg = 95", "[1, 89] degrees"],
         ),
         (
             text.replace("kernel = \"gaussian\"", "kernel = \"cubic\""),

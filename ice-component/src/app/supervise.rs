@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 
 /// Time a child gets between SIGTERM and SIGKILL.
-pub const GRACE: Duration = Duration::from_secs(5);
+pub const GRACE: Duration = Duration::from_secs(10);
 
 /// One supervised child process; stopped (SIGTERM, grace, SIGKILL) when dropped.
 #[derive(Debug)]

@@ -47,7 +47,7 @@ pub struct DynRun {
     pub particles: Particles,
     /// Initial mass, kg.
     pub initial_mass: f64,
-    /// Steps and sub-steps.
+    /// Steps completed.
     pub steps: usize,
     /// Sub-steps in all.
     pub substeps: usize,
@@ -155,6 +155,7 @@ pub fn run_dynamics_until(
     let mut snapshots = vec![snapshot(scene, &d, &p, scene.start_s, 0.0, 0, 0)];
     let (mut outflow, mut substeps, mut since, mut contacts) = (0.0, 0, 0, 0);
     let mut stopped = None;
+    let mut done = 0;
     for s in 0..steps {
         let t = s as f64 * scene.dt_s;
         let time = || format_utc(scene.start_s + t);
@@ -190,12 +191,13 @@ pub fn run_dynamics_until(
             snapshots.push(snapshot(scene, &d, &p, t_end, outflow, rep.yielding, since));
             since = 0;
         }
+        done = s + 1;
     }
     Ok(DynRun {
         snapshots,
         particles: p,
         initial_mass: m0,
-        steps,
+        steps: done,
         substeps,
         coast_contacts: contacts,
         stopped,

@@ -76,7 +76,15 @@ impl<'a> Vep<'a> {
         let p_mean = 0.5 * (t[0] + t[1]);
         let half_diff = 0.5 * (t[0] - t[1]);
         let radius = (half_diff * half_diff + t[2] * t[2]).sqrt();
-        let p_c = p_mean.clamp(-strength, TENSILE_RATIO * strength);
+        // Not `f64::clamp`, which panics on a NaN bound: a NaN strength (from a NaN state) must
+        // reach the step's NaN chokepoint and be reported there. Same bits for finite values.
+        let p_c = if p_mean < -strength {
+            -strength
+        } else if p_mean > TENSILE_RATIO * strength {
+            TENSILE_RATIO * strength
+        } else {
+            p_mean
+        };
         let r_max = (-p_c * sin_phi + cohesion * cos_phi).max(0.0);
         if p_c == p_mean && radius <= r_max {
             return StressUpdate {

@@ -612,9 +612,15 @@ fn forcing(
                 .ok_or_else(|| c.field("forcing.file", "missing", "required for kind \"csv\""))?;
             let base = c.path.parent().unwrap_or(Path::new("."));
             let csv_path: PathBuf = base.join(&file);
-            let text = std::fs::read_to_string(&csv_path).map_err(|source| SceneError::Read {
-                path: csv_path.clone(),
-                source,
+            let text = std::fs::read_to_string(&csv_path).map_err(|source| {
+                c.referenced(
+                    "forcing.file",
+                    Path::new(&file),
+                    SceneError::Read {
+                        path: csv_path.clone(),
+                        source,
+                    },
+                )
             })?;
             let (series, row_lines) = parse_weather_csv_lines(&text, &csv_path)?;
             let (first, last) = (series[0].0, series[series.len() - 1].0);

@@ -169,23 +169,34 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
     // The box snapped outward to the mask's cell edges.
     let base = path.parent().unwrap_or(Path::new("."));
     let mask_path = base.join(&d.mask);
-    let g = read_grid(&mask_path)?;
+    let g = read_grid(&mask_path).map_err(|e| c.referenced("domain.mask", &d.mask, e))?;
     let (west, south) = (g.lon0 - 0.5 * g.dlon, g.lat0 - 0.5 * g.dlat);
     let i0 = ((lon_min - west) / g.dlon + 1e-6).floor();
     let i1 = ((lon_max - west) / g.dlon - 1e-6).ceil();
     let j0 = ((lat_min - south) / g.dlat + 1e-6).floor();
     let j1 = ((lat_max - south) / g.dlat - 1e-6).ceil();
-    if i0 < 0.0 || j0 < 0.0 || i1 > g.nx as f64 || j1 > g.ny as f64 || i1 <= i0 || j1 <= j0 {
-        return Err(c.field(
-            "domain",
-            format!("{lon_min}-{lon_max} E, {lat_min}-{lat_max} N"),
+    let (east, north) = (west + g.nx as f64 * g.dlon, south + g.ny as f64 * g.dlat);
+    let outside = |key: &str, v: f64| {
+        c.field(
+            key,
+            v,
             &format!(
-                "the box must lie inside the mask {}: {west:.4}-{:.4} E, {south:.4}-{:.4} N",
+                "the box must lie inside the mask {}: {west:.4}-{east:.4} E, {south:.4}-{north:.4} N, and be at least one cell wide",
                 mask_path.display(),
-                west + g.nx as f64 * g.dlon,
-                south + g.ny as f64 * g.dlat
             ),
-        ));
+        )
+    };
+    if i0 < 0.0 {
+        return Err(outside("domain.lon_min", lon_min));
+    }
+    if i1 > g.nx as f64 || i1 <= i0 {
+        return Err(outside("domain.lon_max", lon_max));
+    }
+    if j0 < 0.0 {
+        return Err(outside("domain.lat_min", lat_min));
+    }
+    if j1 > g.ny as f64 || j1 <= j0 {
+        return Err(outside("domain.lat_max", lat_max));
     }
     let (i0, i1, j0, j1) = (i0 as usize, i1 as usize, j0 as usize, j1 as usize);
     let bounds_deg = [
@@ -375,7 +386,8 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
         ny: gny,
     };
     let coastline = match &d.coastline {
-        Some(p) => read_coastline(&base.join(p))?
+        Some(p) => read_coastline(&base.join(p))
+            .map_err(|e| c.referenced("domain.coastline", p, e))?
             .into_iter()
             .map(|seg| {
                 seg.into_iter()

@@ -188,6 +188,24 @@ impl Ctx<'_> {
         self.range(&format!("{table}.{key}"), v, lo, hi, unit)
     }
 
+    /// Names the scene key that referenced a file when that file cannot be read (other errors
+    /// of the file already name its path and line).
+    pub(crate) fn referenced(
+        &self,
+        key: &str,
+        given: &std::path::Path,
+        e: SceneError,
+    ) -> SceneError {
+        match e {
+            SceneError::Read { path, source } => self.field(
+                key,
+                format!("{:?}", given.display().to_string()),
+                &format!("cannot read {}: {source}", path.display()),
+            ),
+            other => other,
+        }
+    }
+
     pub(crate) fn range(
         &self,
         field: &str,
