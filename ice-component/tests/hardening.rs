@@ -121,6 +121,28 @@ fn a_nan_particle_mass_fails_the_dynamics_run() {
     assert!(ice_component::driver::dynamics::run_dynamics(&scene).is_err());
 }
 
+/// The column physics, the scene readers and the coupling catalogue accept the same forcing
+/// (one home: `thermo::params::forcing_range`; the catalogue is the contract's copy).
+#[test]
+fn forcing_ranges_agree_with_the_coupling_catalogue() {
+    use ice_component::thermo::params::forcing_range as r;
+    use interfaces::{Direction, catalogue::lookup};
+    for (dir, name, range) in [
+        (Direction::AtmosphereToIce, "t_air", r::T_AIR_K),
+        (Direction::AtmosphereToIce, "q_air", r::Q_AIR_KG_KG),
+        (Direction::AtmosphereToIce, "cloud", r::CLOUD),
+        (Direction::AtmosphereToIce, "sw_down", r::SW_DOWN_W_M2),
+        (Direction::AtmosphereToIce, "lw_down", r::LW_DOWN_W_M2),
+        (Direction::OceanToIce, "q_ocean", r::OCEAN_HEAT_FLUX_W_M2),
+    ] {
+        let q = lookup(dir, name).unwrap();
+        assert_eq!((q.min, q.max), range, "{name}");
+    }
+    // Wind: the catalogue bounds each component, the column its speed.
+    let u = lookup(Direction::AtmosphereToIce, "u_wind").unwrap();
+    assert_eq!((u.min.abs(), u.max), (r::WIND_M_S.1, r::WIND_M_S.1));
+}
+
 // ---- 4. outputs complete or absent, manifest, --out refused, --force ----
 
 #[test]

@@ -101,6 +101,7 @@ fn bounds(series: &[Series]) -> Option<Result<Ranges, String>> {
 fn panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     (title, y_label, series, empty): &Panel,
+    x_label: &str,
 ) -> Result<(), String>
 where
     DB::ErrorType: 'static,
@@ -132,7 +133,7 @@ where
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
-        .x_desc("hours since 2000-01-24 08:40 Beijing time")
+        .x_desc(x_label)
         .y_desc(*y_label)
         .label_style(("sans-serif", 14))
         .draw()
@@ -161,7 +162,7 @@ where
 /// One panel: title, y label, series, and what to say if there is nothing to plot.
 type Panel<'a> = (&'a str, &'a str, Vec<Series>, &'a str);
 
-fn draw(path: &Path, panels: &[Panel]) -> Result<(), FigureError> {
+fn draw(path: &Path, panels: &[Panel], x_label: &str) -> Result<(), FigureError> {
     register_font();
     let fail = |message: String| FigureError {
         path: path.to_path_buf(),
@@ -171,7 +172,7 @@ fn draw(path: &Path, panels: &[Panel]) -> Result<(), FigureError> {
     root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
     let areas = root.split_evenly((panels.len(), 1));
     for (area, p) in areas.iter().zip(panels) {
-        panel(area, p).map_err(fail)?;
+        panel(area, p, x_label).map_err(fail)?;
     }
     root.present().map_err(|e| fail(e.to_string()))?;
     Ok(())
@@ -189,6 +190,12 @@ pub fn write_column_figures(
 ) -> Result<Vec<PathBuf>, FigureError> {
     let t0 = records.first().map_or(0.0, |r| r.time_s);
     let hours = |r: &Record| (r.time_s - t0) / 3600.0;
+    let x_label = format!(
+        "hours since {} (UTC)",
+        crate::scene::time::format_utc(t0)
+            .replace('T', " ")
+            .trim_end_matches('Z')
+    );
     let interval = &records[1.min(records.len())..];
     let s = |name: &str, f: &dyn Fn(&Record) -> f64| -> Series {
         (
@@ -263,7 +270,7 @@ pub fn write_column_figures(
     ];
     let mut paths = Vec::new();
     for (path, panels) in out {
-        draw(&path, &panels)?;
+        draw(&path, &panels, &x_label)?;
         paths.push(path);
     }
     Ok(paths)

@@ -8,7 +8,7 @@ use super::time::parse_utc;
 use super::{Ctx, KeyRange, RawHeader, SceneError, Timing, parse_toml, read_scene, timing};
 use crate::thermo::column::ColumnForcing;
 use crate::thermo::params::{
-    Albedo, LatentHeat, Longwave, Salinity, SurfaceTemperature, ThermoParams,
+    Albedo, LatentHeat, Longwave, Salinity, SurfaceTemperature, ThermoParams, forcing_range,
 };
 use crate::thermo::radiation::KELVIN;
 
@@ -313,8 +313,8 @@ pub const PHYSICS_RANGES: [KeyRange; 24] = [
     ("extinction", 0.1, 100.0, "1/m"),
     (
         "ocean_heat_flux",
-        OCEAN_HEAT_FLUX.0,
-        OCEAN_HEAT_FLUX.1,
+        forcing_range::OCEAN_HEAT_FLUX_W_M2.0,
+        forcing_range::OCEAN_HEAT_FLUX_W_M2.1,
         "W/m²",
     ),
     ("base_temperature_k", 268.15, KELVIN, "K"),
@@ -326,10 +326,6 @@ pub const PHYSICS_RANGES: [KeyRange; 24] = [
 
 /// Allowed ice salinity, ppt (sea water is ≈ 35; ice holds less).
 const SALINITY: (f64, f64) = (0.0, 40.0);
-
-/// Allowed ocean heat flux into the ice base, W/m² (scene parameter and CSV column alike):
-/// observed values are 0-50 W/m²; a few hundred bound a warm inflow.
-pub const OCEAN_HEAT_FLUX: (f64, f64) = (-100.0, 500.0);
 
 fn physics_range(c: &Ctx<'_>, key: &str, v: f64) -> Result<f64, SceneError> {
     c.keyed_range(&PHYSICS_RANGES, "physics", key, v)
@@ -522,27 +518,20 @@ fn weather_checked(
     lw: Option<f64>,
     qo: Option<f64>,
 ) -> Result<Weather, BadWeather> {
+    use crate::thermo::params::forcing_range as r;
     Ok(Weather {
-        wind: check_value("wind_m_s", wind, 0.0, 100.0, "m/s")?,
-        t_air_c: check_value("t_air_k", t_air_k, 180.0, 330.0, "K")? - KELVIN,
-        q_air: check_value("q_air_kg_kg", q, 0.0, 0.05, "kg/kg")?,
-        cloud: check_value("cloud_fraction", cloud, 0.0, 1.0, "")?,
+        wind: check_value("wind_m_s", wind, r::WIND_M_S, "m/s")?,
+        t_air_c: check_value("t_air_k", t_air_k, r::T_AIR_K, "K")? - KELVIN,
+        q_air: check_value("q_air_kg_kg", q, r::Q_AIR_KG_KG, "kg/kg")?,
+        cloud: check_value("cloud_fraction", cloud, r::CLOUD, "")?,
         sw_down: sw
-            .map(|v| check_value("sw_down_w_m2", v, 0.0, 1500.0, "W/m²"))
+            .map(|v| check_value("sw_down_w_m2", v, r::SW_DOWN_W_M2, "W/m²"))
             .transpose()?,
         lw_down: lw
-            .map(|v| check_value("lw_down_w_m2", v, 0.0, 800.0, "W/m²"))
+            .map(|v| check_value("lw_down_w_m2", v, r::LW_DOWN_W_M2, "W/m²"))
             .transpose()?,
         q_ocean: qo
-            .map(|v| {
-                check_value(
-                    "q_ocean_w_m2",
-                    v,
-                    OCEAN_HEAT_FLUX.0,
-                    OCEAN_HEAT_FLUX.1,
-                    "W/m²",
-                )
-            })
+            .map(|v| check_value("q_ocean_w_m2", v, r::OCEAN_HEAT_FLUX_W_M2, "W/m²"))
             .transpose()?,
     })
 }
@@ -560,8 +549,7 @@ impl std::fmt::Display for BadWeather {
 fn check_value(
     name: &'static str,
     v: f64,
-    lo: f64,
-    hi: f64,
+    (lo, hi): (f64, f64),
     unit: &str,
 ) -> Result<f64, BadWeather> {
     if v.is_finite() && (lo..=hi).contains(&v) {

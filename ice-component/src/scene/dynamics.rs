@@ -258,10 +258,34 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
         "particle spacings",
     )?;
     let region = [
-        ice.lon_min.unwrap_or(bounds_deg[0]),
-        ice.lon_max.unwrap_or(bounds_deg[1]),
-        ice.lat_min.unwrap_or(bounds_deg[2]),
-        ice.lat_max.unwrap_or(bounds_deg[3]),
+        c.range(
+            "ice.lon_min",
+            ice.lon_min.unwrap_or(bounds_deg[0]),
+            -180.0,
+            360.0,
+            "degrees east",
+        )?,
+        c.range(
+            "ice.lon_max",
+            ice.lon_max.unwrap_or(bounds_deg[1]),
+            -180.0,
+            360.0,
+            "degrees east",
+        )?,
+        c.range(
+            "ice.lat_min",
+            ice.lat_min.unwrap_or(bounds_deg[2]),
+            -90.0,
+            90.0,
+            "degrees north",
+        )?,
+        c.range(
+            "ice.lat_max",
+            ice.lat_max.unwrap_or(bounds_deg[3]),
+            -90.0,
+            90.0,
+            "degrees north",
+        )?,
     ];
     let width = domain.x_max - domain.x_min;
     let height = domain.y_max - domain.y_min;

@@ -177,7 +177,7 @@ pub enum ThermoError {
         /// Value.
         value: f64,
         /// Range.
-        allowed: &'static str,
+        allowed: String,
     },
     /// The time step is not acceptable.
     #[error("time step {0} s: must be finite and > 0")]
@@ -193,77 +193,33 @@ pub enum ThermoError {
 }
 
 fn check_forcing(f: &ColumnForcing) -> Result<(), ThermoError> {
-    let bad = |name, value: f64, ok: bool, allowed| {
-        if ok && value.is_finite() {
+    use super::params::forcing_range as r;
+    let bad = |name, value: f64, (lo, hi): (f64, f64), unit: &'static str| {
+        if value.is_finite() && (lo..=hi).contains(&value) {
             Ok(())
         } else {
             Err(ThermoError::Forcing {
                 name,
                 value,
-                allowed,
+                allowed: format!("must lie in [{lo}, {hi}] {unit}"),
             })
         }
     };
-    bad(
-        "wind",
-        f.wind,
-        f.wind >= 0.0 && f.wind <= 100.0,
-        "must lie in [0, 100] m/s",
-    )?;
-    bad(
-        "t_air",
-        f.t_air,
-        (-90.0..=60.0).contains(&f.t_air),
-        "must lie in [-90, 60] °C",
-    )?;
-    bad(
-        "q_air",
-        f.q_air,
-        (0.0..=0.05).contains(&f.q_air),
-        "must lie in [0, 0.05] kg/kg",
-    )?;
-    bad(
-        "cloud",
-        f.cloud,
-        (0.0..=1.0).contains(&f.cloud),
-        "must lie in [0, 1]",
-    )?;
-    bad("time_s", f.time_s, true, "must be finite")?;
-    bad(
-        "lat_deg",
-        f.lat_deg,
-        (-90.0..=90.0).contains(&f.lat_deg),
-        "must lie in [-90, 90]",
-    )?;
-    bad(
-        "lon_deg",
-        f.lon_deg,
-        (-360.0..=360.0).contains(&f.lon_deg),
-        "must lie in [-360, 360]",
-    )?;
+    bad("wind", f.wind, r::WIND_M_S, "m/s")?;
+    bad("t_air (K)", f.t_air + KELVIN, r::T_AIR_K, "K")?;
+    bad("q_air", f.q_air, r::Q_AIR_KG_KG, "kg/kg")?;
+    bad("cloud", f.cloud, r::CLOUD, "")?;
+    bad("time_s", f.time_s, (f64::MIN, f64::MAX), "s")?;
+    bad("lat_deg", f.lat_deg, (-90.0, 90.0), "degrees north")?;
+    bad("lon_deg", f.lon_deg, (-360.0, 360.0), "degrees east")?;
     if let Some(v) = f.sw_down {
-        bad(
-            "sw_down",
-            v,
-            (0.0..=1500.0).contains(&v),
-            "must lie in [0, 1500] W/m²",
-        )?;
+        bad("sw_down", v, r::SW_DOWN_W_M2, "W/m²")?;
     }
     if let Some(v) = f.lw_down {
-        bad(
-            "lw_down",
-            v,
-            (0.0..=800.0).contains(&v),
-            "must lie in [0, 800] W/m²",
-        )?;
+        bad("lw_down", v, r::LW_DOWN_W_M2, "W/m²")?;
     }
     if let Some(v) = f.ocean_heat_flux {
-        bad(
-            "ocean_heat_flux",
-            v,
-            v.abs() <= 2000.0,
-            "must lie in [-2000, 2000] W/m²",
-        )?;
+        bad("ocean_heat_flux", v, r::OCEAN_HEAT_FLUX_W_M2, "W/m²")?;
     }
     Ok(())
 }
