@@ -199,6 +199,11 @@ fn every_scene_mutation_is_accepted_or_names_its_key() {
             );
         }
     }
+    eprintln!(
+        "probe: {} scene mutations, {refused} refused naming their key, {} accepted",
+        all.len(),
+        all.len() - refused
+    );
     // The suite really mutates: every shipped scene yields cases and most are refused.
     assert!(all.len() > 300, "{} cases", all.len());
     assert!(
@@ -365,6 +370,7 @@ fn every_accepted_scene_mutation_runs_to_finite_outputs_or_names_its_key() {
         .map(|(c, _)| (c.label(), runnable(&c), c.leaf().to_owned()))
         .collect();
     assert!(jobs.len() >= 20, "only {} accepted mutations", jobs.len());
+    eprintln!("probe: running {} accepted scene mutations", jobs.len());
     let failures = run_all(jobs);
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }
@@ -520,6 +526,7 @@ fn every_accepted_weather_csv_mutation_runs_to_finite_outputs() {
         jobs.push((what, s, "weather".to_owned()));
     }
     assert!(jobs.len() >= 8, "{} accepted", jobs.len());
+    eprintln!("probe: running {} accepted CSV mutations", jobs.len());
     let failures = run_all(jobs);
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }
