@@ -9,6 +9,7 @@
 //! - [`codec`]: serde + bincode with fixed-width little-endian integers, validating decoder;
 //! - [`transport`]: the [`Transport`](transport::Transport) trait and its backends
 //!   (in-process, iceoryx2, zenoh);
+//! - [`protocol`]: the step, model-time and grid checks every coupling loop applies;
 //! - [`signals`]: SIGINT/SIGTERM handling shared by every backend.
 //!
 //! The byte layout is documented in `docs/wire-format.md` at the repository root, with a worked
@@ -22,6 +23,7 @@ pub mod error;
 pub mod grid;
 pub mod message;
 pub mod names;
+pub mod protocol;
 pub mod signals;
 pub mod testkit;
 pub mod topic;
