@@ -161,6 +161,10 @@ impl Publisher for InProcPublisher {
         })?;
         self.deliver(bytes)
     }
+    #[cfg(feature = "fault-injection")]
+    fn publish_unchecked(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        self.deliver(bytes)
+    }
     fn subscriber_count(&mut self) -> Result<usize, TransportError> {
         Ok(self.live_queues().len())
     }

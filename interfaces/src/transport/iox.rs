@@ -14,7 +14,10 @@
 //!   of the port sound.
 //! - Liveness: each transport is an iceoryx2 node named `seaice/<run>/<component>`; a node whose
 //!   process died (SIGKILL included) is reported dead by the node list, and its stale resources
-//!   are removed when the next node starts.
+//!   are removed when the next node starts (including files iceoryx2's own cleanup leaves
+//!   behind when a process was killed during start-up: see `cleanup_dead_nodes`).
+//! - Run id in use: a new node fails with [`TransportError::RunIdInUse`] (naming the pid) if a
+//!   live node of the same name, i.e. the same run and component, exists.
 //! - SIGINT/SIGTERM: the node installs iceoryx2's handler; waits check it at least every 100 ms
 //!   and return [`TransportError::Interrupted`].
 //!
@@ -60,6 +63,97 @@ fn node_name(run: &RunId, component: &ComponentName) -> String {
     format!("{TOPIC_PREFIX}/{run}/{component}")
 }
 
+/// The process id of another live node with the name of `node` (the same run and component), if
+/// there is one; `Some(None)` if it exists but its details are unreadable.
+fn other_live_node(
+    node: &Node<ipc_threadsafe::Service>,
+) -> Result<Option<Option<u32>>, TransportError> {
+    let (me, name) = (*node.id(), node.name().as_str().to_owned());
+    let mut found = None;
+    Node::<ipc_threadsafe::Service>::list(node.config(), |state| {
+        if let NodeState::Alive(v) = &state
+            && *v.id() != me
+            && let Some(d) = v.details()
+            && d.name().as_str() == name
+        {
+            found = Some(u32::try_from(d.process_id().value()).ok());
+            return CallbackProgression::Stop;
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| err(format!("cannot list nodes: {e:?}")))?;
+    Ok(found)
+}
+
+/// Removes the resources of nodes whose processes died, logging what it did; returns the
+/// numbers of nodes cleaned and of those that could not be.
+///
+/// iceoryx2's own cleanup cannot remove a node killed while it was creating one of its files
+/// (a service or port tag, its details): such a file keeps its initial permissions (owner
+/// read-write) until it is complete, iceoryx2 skips files in that state, so the node's
+/// directory is never empty and is never removed — every later start counted it as a failed
+/// cleanup, for ever. Those files belong to nobody (the node's process is dead), so for each
+/// node that stays dead after iceoryx2's cleanup they are removed and the cleanup is retried.
+fn cleanup_dead_nodes(node: &Node<ipc_threadsafe::Service>) -> (u64, u64) {
+    let first = node.try_cleanup_dead_nodes();
+    let (mut cleaned, mut failed) = (first.cleanups, 0);
+    if first.failed_cleanups > 0 {
+        let dir = node_directory_of(node.config());
+        let listed = Node::<ipc_threadsafe::Service>::list(node.config(), |state| {
+            if let NodeState::Dead(view) = state {
+                let id = view.id().value();
+                remove_unfinished_files(&dir.join(id.to_string()));
+                match view.try_remove_stale_resources() {
+                    Ok(()) => cleaned += 1,
+                    Err(e) => {
+                        failed += 1;
+                        tracing::warn!("cannot remove the dead iceoryx2 node {id}: {e:?}");
+                    }
+                }
+            }
+            CallbackProgression::Continue
+        });
+        if let Err(e) = listed {
+            tracing::warn!("cannot list iceoryx2 nodes for cleanup: {e:?}");
+            failed = first.failed_cleanups;
+        }
+    }
+    if cleaned > 0 || failed > 0 {
+        tracing::info!("dead iceoryx2 nodes: {cleaned} cleaned, {failed} failed");
+    }
+    (cleaned, failed)
+}
+
+/// Removes the files of a dead node's directory that were never completed (still owner
+/// read-write, the mode iceoryx2 gives a file until it is written in full).
+fn remove_unfinished_files(dir: &std::path::Path) {
+    use std::os::unix::fs::PermissionsExt;
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let Ok(meta) = entry.metadata() else { continue };
+        if meta.is_file() && meta.permissions().mode() & 0o777 == 0o600 {
+            match std::fs::remove_file(entry.path()) {
+                Ok(()) => tracing::debug!("removed unfinished {}", entry.path().display()),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => tracing::warn!("cannot remove {}: {e}", entry.path().display()),
+            }
+        }
+    }
+}
+
+fn node_directory_of(config: &iceoryx2::config::Config) -> std::path::PathBuf {
+    std::path::PathBuf::from(config.global.node_dir().to_string())
+}
+
+/// The directory in which iceoryx2 keeps one sub-directory per node (named by the node id in
+/// decimal), for diagnostics and tests.
+pub fn node_directory() -> std::path::PathBuf {
+    iceoryx2::prelude::set_log_level(LogLevel::Error);
+    node_directory_of(iceoryx2::config::Config::global_config())
+}
+
 /// One component's iceoryx2 transport (an iceoryx2 node).
 pub struct IoxTransport {
     node: Node<ipc_threadsafe::Service>,
@@ -91,13 +185,15 @@ impl IoxTransport {
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<ipc_threadsafe::Service>()
             .map_err(|e| err(format!("cannot create node: {e:?}")))?;
-        let cleaned = node.try_cleanup_dead_nodes();
-        if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
-            tracing::info!(
-                cleaned = cleaned.cleanups,
-                failed = cleaned.failed_cleanups,
-                "removed resources of dead iceoryx2 nodes"
-            );
+        tracing::debug!("created iceoryx2 node {}", node.id().value());
+        cleanup_dead_nodes(&node);
+        if let Some(pid) = other_live_node(&node)? {
+            return Err(TransportError::RunIdInUse {
+                run: cfg.run.to_string(),
+                component: cfg.component.to_string(),
+                pid,
+                backend: NAME,
+            });
         }
         Ok(Self {
             node,
@@ -109,25 +205,81 @@ impl IoxTransport {
         })
     }
 
+    /// A service whose creator was killed before it finished (during its start-up) can never
+    /// be opened: its static configuration stays unfinished (owner read-write), iceoryx2 reports
+    /// `HangsInCreation` after its creation timeout, and neither its dead-node cleanup nor
+    /// `force_remove_service` touch an unfinished file. Nobody can be using such a service
+    /// (opening it needs the finished configuration), so the unfinished configuration of this
+    /// service name and pattern, older than the creation timeout, is removed; the caller then
+    /// opens the service again once.
+    fn remove_hung_service(&self, name: &ServiceName, pattern: &str, topic: &Topic) {
+        use std::os::unix::fs::PermissionsExt;
+        tracing::warn!("{topic}: the service's creator died during its creation; removing it");
+        let g = &self.node.config().global;
+        let dir = std::path::PathBuf::from(g.service_dir().to_string());
+        let suffix = g.service.static_config_storage_suffix.to_string();
+        let name_line = format!("service_name = \"{}\"", name.as_str());
+        let pattern_line = format!("[messaging_pattern.{pattern}]");
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            return;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            let Ok(meta) = entry.metadata() else { continue };
+            let old = meta
+                .modified()
+                .ok()
+                .and_then(|m| m.elapsed().ok())
+                .is_some_and(|age| age > g.creation_timeout);
+            let unfinished = meta.is_file() && meta.permissions().mode() & 0o777 == 0o600;
+            if !(old && unfinished && path.to_string_lossy().ends_with(&suffix)) {
+                continue;
+            }
+            let Ok(text) = std::fs::read_to_string(&path) else {
+                continue;
+            };
+            if text.lines().any(|l| l == name_line) && text.contains(&pattern_line) {
+                match std::fs::remove_file(&path) {
+                    Ok(()) => tracing::info!("removed the hung service {}", path.display()),
+                    Err(e) => tracing::warn!("cannot remove {}: {e}", path.display()),
+                }
+            }
+        }
+    }
+
     fn pubsub(
         &self,
         topic: &Topic,
     ) -> Result<PubSubFactory<ipc_threadsafe::Service, [u8], ()>, TransportError> {
+        use iceoryx2::service::builder::publish_subscribe::{
+            PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+        };
         let name = ServiceName::new(&topic.to_string())
             .map_err(|e| err(format!("service name {topic}: {e:?}")))?;
         // Every process opens the service with the same settings, or opening fails.
-        self.node
-            .service_builder(&name)
-            .publish_subscribe::<[u8]>()
-            .enable_safe_overflow(false)
-            .history_size(0)
-            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-            .subscriber_max_borrowed_samples(2)
-            .max_publishers(4)
-            .max_subscribers(8)
-            .max_nodes(16)
-            .open_or_create()
-            .map_err(|e| err(format!("publish-subscribe service {topic}: {e:?}")))
+        let open = || {
+            self.node
+                .service_builder(&name)
+                .publish_subscribe::<[u8]>()
+                .enable_safe_overflow(false)
+                .history_size(0)
+                .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+                .subscriber_max_borrowed_samples(2)
+                .max_publishers(4)
+                .max_subscribers(8)
+                .max_nodes(16)
+                .open_or_create()
+        };
+        match open() {
+            Err(PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::HangsInCreation,
+            )) => {
+                self.remove_hung_service(&name, "PublishSubscribe", topic);
+                open()
+            }
+            other => other,
+        }
+        .map_err(|e| err(format!("publish-subscribe service {topic}: {e:?}")))
     }
 
     fn event(
@@ -137,16 +289,26 @@ impl IoxTransport {
         iceoryx2::service::port_factory::event::PortFactory<ipc_threadsafe::Service>,
         TransportError,
     > {
+        use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
         let name = ServiceName::new(&topic.to_string())
             .map_err(|e| err(format!("service name {topic}: {e:?}")))?;
-        self.node
-            .service_builder(&name)
-            .event()
-            .max_notifiers(8)
-            .max_listeners(8)
-            .max_nodes(16)
-            .open_or_create()
-            .map_err(|e| err(format!("event service {topic}: {e:?}")))
+        let open = || {
+            self.node
+                .service_builder(&name)
+                .event()
+                .max_notifiers(8)
+                .max_listeners(8)
+                .max_nodes(16)
+                .open_or_create()
+        };
+        match open() {
+            Err(EventOpenOrCreateError::EventOpenError(EventOpenError::HangsInCreation)) => {
+                self.remove_hung_service(&name, "Event", topic);
+                open()
+            }
+            other => other,
+        }
+        .map_err(|e| err(format!("event service {topic}: {e:?}")))
     }
 }
 
@@ -302,6 +464,15 @@ impl Publisher for IoxPublisher {
             topic: self.topic.to_string(),
             source,
         })?;
+        self.send_with(bytes.len(), |buf| {
+            for (d, s) in buf.iter_mut().zip(bytes) {
+                d.write(*s);
+            }
+            Ok(bytes.len().min(buf.len()))
+        })
+    }
+    #[cfg(feature = "fault-injection")]
+    fn publish_unchecked(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
         self.send_with(bytes.len(), |buf| {
             for (d, s) in buf.iter_mut().zip(bytes) {
                 d.write(*s);

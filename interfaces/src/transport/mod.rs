@@ -77,6 +77,29 @@ pub enum TransportError {
         /// Why.
         source: DecodeError,
     },
+    /// A peer this component was talking to has gone (exited or killed) while it waited.
+    #[error("the {peer} process is gone (waiting for {waiting_for})")]
+    PeerGone {
+        /// The peer component.
+        peer: String,
+        /// What was being waited for, e.g. "feedback of step 3".
+        waiting_for: String,
+    },
+    /// Another live process already is this component of this run.
+    #[error(
+        "run id {run:?} is in use: a live {component} process{} already runs it ({backend}); choose another run id or stop that process",
+        pid.map(|p| format!(" (pid {p})")).unwrap_or_default()
+    )]
+    RunIdInUse {
+        /// The run.
+        run: String,
+        /// The component.
+        component: String,
+        /// Process id of the live process, when the backend knows it.
+        pid: Option<u32>,
+        /// Which backend found it.
+        backend: &'static str,
+    },
     /// The backend failed.
     #[error("{backend}: {what}")]
     Backend {
@@ -155,6 +178,12 @@ pub trait Publisher {
     /// Sends bytes that already are an encoded message (replay). They are checked with
     /// [`codec::decode_for`] first, so nothing invalid leaves this process.
     fn publish_encoded(&mut self, bytes: &[u8]) -> Result<(), TransportError>;
+
+    /// Fault injection for tests (feature `fault-injection`): sends `bytes` exactly as given,
+    /// without any of the checks of [`Publisher::publish_encoded`], so a test can put an invalid
+    /// message on the bus and check that the receiver rejects it.
+    #[cfg(feature = "fault-injection")]
+    fn publish_unchecked(&mut self, bytes: &[u8]) -> Result<(), TransportError>;
 
     /// Number of subscribers currently connected.
     fn subscriber_count(&mut self) -> Result<usize, TransportError>;
@@ -323,6 +352,146 @@ pub fn receive_first(
                 topic: topics.join(" | "),
                 timeout,
             });
+        }
+    }
+}
+
+/// Longest slice of a wait on a peer between two checks of its liveness: a peer that dies is
+/// reported within about this time plus the backend's detection time (a zenoh link drop or an
+/// iceoryx2 node whose process is gone: milliseconds).
+pub const LIVENESS_SLICE: Duration = Duration::from_millis(200);
+
+/// `Err(PeerGone)` if `peer` is known to have gone.
+fn check_peer(
+    t: &mut dyn Transport,
+    peer: &ComponentName,
+    waiting_for: &dyn Fn() -> String,
+) -> Result<(), TransportError> {
+    if t.peer_state(peer)? == PeerState::Gone {
+        return Err(TransportError::PeerGone {
+            peer: peer.to_string(),
+            waiting_for: waiting_for(),
+        });
+    }
+    Ok(())
+}
+
+/// [`receive_first`] on messages of `peer`, which must stay alive: waits in slices of at most
+/// [`LIVENESS_SLICE`] and checks [`Transport::peer_state`] before and between them, so a peer that
+/// dies is reported as [`TransportError::PeerGone`] (naming it and `waiting_for`) within a
+/// fraction of a second instead of at the end of `timeout`. A peer not seen yet (`Unknown`) may
+/// still start; only a peer seen alive and then gone stops the wait early.
+pub fn receive_first_from(
+    t: &mut dyn Transport,
+    peer: &ComponentName,
+    waiting_for: &dyn Fn() -> String,
+    subs: &mut [&mut dyn Subscriber],
+    timeout: Duration,
+) -> Result<(usize, Message), TransportError> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        check_peer(t, peer, waiting_for)?;
+        let left = deadline.saturating_duration_since(Instant::now());
+        match receive_first(subs, left.min(LIVENESS_SLICE)) {
+            Err(TransportError::Timeout { .. }) if !left.is_zero() => {}
+            Err(TransportError::Timeout { topic, .. }) => {
+                // A timeout from a peer that died in the last slice is reported as its death.
+                check_peer(t, peer, waiting_for)?;
+                return Err(TransportError::Timeout { topic, timeout });
+            }
+            other => return other,
+        }
+    }
+}
+
+/// [`Subscriber::receive`] of a message of `peer`, watching its liveness as
+/// [`receive_first_from`] does.
+pub fn receive_from(
+    t: &mut dyn Transport,
+    peer: &ComponentName,
+    waiting_for: &dyn Fn() -> String,
+    sub: &mut dyn Subscriber,
+    timeout: Duration,
+) -> Result<Message, TransportError> {
+    receive_first_from(t, peer, waiting_for, &mut [sub], timeout).map(|(_, m)| m)
+}
+
+/// [`Publisher::wait_for_subscribers`] for subscribers of `peer`, which must stay alive: fails
+/// with [`TransportError::PeerGone`] as soon as the peer was seen and has gone.
+pub fn wait_for_subscribers_of(
+    t: &mut dyn Transport,
+    peer: &ComponentName,
+    publisher: &mut dyn Publisher,
+    n: usize,
+    timeout: Duration,
+) -> Result<(), TransportError> {
+    let deadline = Instant::now() + timeout;
+    let what = format!("a subscriber of {}", publisher.topic());
+    let waiting_for = || what.clone();
+    loop {
+        check_peer(t, peer, &waiting_for)?;
+        let left = deadline.saturating_duration_since(Instant::now());
+        match publisher.wait_for_subscribers(n, left.min(LIVENESS_SLICE)) {
+            Err(TransportError::NoSubscribers { topic, found, .. }) if left <= LIVENESS_SLICE => {
+                check_peer(t, peer, &waiting_for)?;
+                return Err(TransportError::NoSubscribers {
+                    topic,
+                    found,
+                    wanted: n,
+                    timeout,
+                });
+            }
+            Err(TransportError::NoSubscribers { .. }) => {}
+            other => return other,
+        }
+    }
+}
+
+/// Publishes `Control::Abort { reason }` on `control` (a topic of this component's control
+/// stream), best effort: waits briefly for a subscriber (so the peer that is about to be left
+/// alone learns why), truncates an over-long reason, and logs instead of failing if it cannot
+/// be sent. Every coupling loop calls it before it stops with an error.
+pub fn publish_abort(
+    control: &mut dyn Publisher,
+    step: u64,
+    model_time_s: f64,
+    reason: &str,
+) -> bool {
+    const SUBSCRIBER_WAIT: Duration = Duration::from_millis(500);
+    let topic = control.topic().clone();
+    let mut reason = reason.to_owned();
+    if reason.len() > codec::MAX_REASON_LEN {
+        let mut end = codec::MAX_REASON_LEN;
+        while !reason.is_char_boundary(end) {
+            end -= 1;
+        }
+        reason.truncate(end);
+    }
+    let time = if model_time_s.is_finite() {
+        model_time_s
+    } else {
+        0.0
+    };
+    let msg = Message::new(
+        &topic.run,
+        &topic.producer,
+        step,
+        time,
+        crate::message::Body::Control(crate::message::Control::Abort {
+            reason: reason.clone(),
+        }),
+    );
+    if let Err(e) = control.wait_for_subscribers(1, SUBSCRIBER_WAIT) {
+        tracing::debug!("abort on {topic}: {e}; sending anyway");
+    }
+    match control.publish(&msg) {
+        Ok(()) => {
+            tracing::info!("sent Abort on {topic}: {reason}");
+            true
+        }
+        Err(e) => {
+            tracing::warn!("could not send Abort on {topic} ({reason}): {e}");
+            false
         }
     }
 }

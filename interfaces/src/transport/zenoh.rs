@@ -10,10 +10,17 @@
 //!   `<topic>/subscriber/<id>`, so a publisher can wait for a given number of subscribers before
 //!   its first put (messages published before a subscriber is known are lost).
 //! - Liveness: each transport declares the token `seaice/<run>/<component>/alive`; it vanishes
-//!   when the session closes or its TCP link drops (a killed process).
+//!   when the session closes or its TCP link drops (a killed process: the kernel closes the
+//!   socket, so within milliseconds). A liveliness subscriber on `seaice/<run>/*/alive` keeps
+//!   the set of live components up to date, so [`Transport::peer_state`] is a lookup, cheap
+//!   enough to call between every slice of a wait.
+//! - Run id in use: before declaring its token, a transport asks for a live token of its own
+//!   component and run (after waiting up to [`LINK_WAIT`] for a first link when it connects to
+//!   endpoints) and fails with [`TransportError::RunIdInUse`] if there is one.
 
 use std::collections::HashSet;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use zenoh::Wait;
@@ -33,6 +40,9 @@ use crate::topic::Topic;
 
 const NAME: &str = "zenoh";
 const QUERY_TIMEOUT: Duration = Duration::from_millis(500);
+/// How long a transport that connects to endpoints waits for its first link before it checks
+/// that no live process of its run and component exists.
+pub const LINK_WAIT: Duration = Duration::from_secs(1);
 
 fn err(what: impl std::fmt::Display) -> TransportError {
     TransportError::backend(NAME, what)
@@ -127,13 +137,30 @@ fn count_tokens(session: &zenoh::Session, key: &str) -> Result<usize, TransportE
     Ok(n)
 }
 
+/// Components of the run whose liveliness token exists now, and those ever seen.
+#[derive(Debug, Default)]
+struct Live {
+    alive: HashSet<String>,
+    seen: HashSet<String>,
+}
+
+/// The component of a liveliness key `seaice/<run>/<component>/alive`.
+fn component_of_key(key: &str) -> Option<&str> {
+    let mut it = key.rsplit('/');
+    match (it.next(), it.next()) {
+        (Some("alive"), Some(c)) => Some(c),
+        _ => None,
+    }
+}
+
 /// One component's zenoh session.
 pub struct ZenohTransport {
     session: zenoh::Session,
     run: RunId,
     component: ComponentName,
     _alive: LivelinessToken,
-    seen: HashSet<ComponentName>,
+    live: Arc<Mutex<Live>>,
+    _tracker: zenoh::pubsub::Subscriber<()>,
     send_timeout: Duration,
     spin: Duration,
 }
@@ -151,15 +178,58 @@ impl std::fmt::Debug for ZenohTransport {
 static SUBSCRIBER_SEQ: AtomicU64 = AtomicU64::new(0);
 
 impl ZenohTransport {
-    /// Opens the session and declares this component alive.
+    /// Opens the session, checks that no live process is this component of this run already,
+    /// declares this component alive and starts tracking the liveliness of the run's components.
     pub fn new(cfg: &TransportConfig) -> Result<Self, TransportError> {
         crate::signals::install();
         let session = zenoh::open(cfg.zenoh.to_zenoh()?)
             .wait()
             .map_err(|e| err(format!("cannot open session ({:?}): {e}", cfg.zenoh)))?;
+        if !cfg.zenoh.connect.is_empty() {
+            let deadline = Instant::now() + LINK_WAIT;
+            while session.info().peers_zid().wait().next().is_none() && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        let key = Topic::liveliness_key(&cfg.run, &cfg.component);
+        if count_tokens(&session, &key)? > 0 {
+            return Err(TransportError::RunIdInUse {
+                run: cfg.run.to_string(),
+                component: cfg.component.to_string(),
+                pid: None,
+                backend: NAME,
+            });
+        }
+        let live = Arc::new(Mutex::new(Live::default()));
+        let l = live.clone();
+        let tracker = session
+            .liveliness()
+            .declare_subscriber(format!(
+                "{}/{}/*/alive",
+                crate::topic::TOPIC_PREFIX,
+                cfg.run
+            ))
+            .history(true)
+            .callback(move |sample: Sample| {
+                let Some(c) = component_of_key(sample.key_expr().as_str()) else {
+                    return;
+                };
+                let mut l = l.lock().unwrap_or_else(|p| p.into_inner());
+                match sample.kind() {
+                    zenoh::sample::SampleKind::Put => {
+                        l.alive.insert(c.to_owned());
+                        l.seen.insert(c.to_owned());
+                    }
+                    zenoh::sample::SampleKind::Delete => {
+                        l.alive.remove(c);
+                    }
+                }
+            })
+            .wait()
+            .map_err(|e| err(format!("liveliness subscriber: {e}")))?;
         let alive = session
             .liveliness()
-            .declare_token(Topic::liveliness_key(&cfg.run, &cfg.component))
+            .declare_token(key)
             .wait()
             .map_err(|e| err(format!("liveliness token: {e}")))?;
         Ok(Self {
@@ -167,7 +237,8 @@ impl ZenohTransport {
             run: cfg.run.clone(),
             component: cfg.component.clone(),
             _alive: alive,
-            seen: HashSet::new(),
+            live,
+            _tracker: tracker,
             send_timeout: cfg.send_timeout,
             spin: cfg.receive_spin,
         })
@@ -225,11 +296,10 @@ impl Transport for ZenohTransport {
     }
 
     fn peer_state(&mut self, peer: &ComponentName) -> Result<PeerState, TransportError> {
-        let alive = count_tokens(&self.session, &Topic::liveliness_key(&self.run, peer))? > 0;
-        Ok(if alive {
-            self.seen.insert(peer.clone());
+        let l = self.live.lock().unwrap_or_else(|p| p.into_inner());
+        Ok(if l.alive.contains(peer.as_str()) {
             PeerState::Alive
-        } else if self.seen.contains(peer) {
+        } else if l.seen.contains(peer.as_str()) {
             PeerState::Gone
         } else {
             PeerState::Unknown
@@ -275,6 +345,10 @@ impl Publisher for ZenohPublisher {
             topic: self.topic.to_string(),
             source,
         })?;
+        self.put(bytes.to_vec())
+    }
+    #[cfg(feature = "fault-injection")]
+    fn publish_unchecked(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
         self.put(bytes.to_vec())
     }
     fn subscriber_count(&mut self) -> Result<usize, TransportError> {
