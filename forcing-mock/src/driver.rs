@@ -7,14 +7,21 @@
 //!    (which this process would use for step k+1);
 //! 3. publish `Finish` and wait for the ice's `Finish` in return.
 //!
-//! Every wait has a timeout; a timeout while the ice is gone is reported as such.
+//! Every wait has a timeout and watches the ice's liveness between slices of at most
+//! [`interfaces::transport::LIVENESS_SLICE`], so a dead ice is reported within a fraction of a
+//! second. The ice's feedback is checked like the ice checks the forcing: step index, model
+//! time `start + k × interval`, the grid of the ice's handshake. Whatever error stops the loop
+//! is first sent to the ice as `Abort { reason }` (unless the ice aborted itself or is gone).
 
 use std::time::Duration;
 
-use interfaces::transport::receive_first;
+use interfaces::protocol::{ProtocolError, Schedule, check_step_message};
+use interfaces::transport::{
+    publish_abort, receive_first_from, receive_from, wait_for_subscribers_of,
+};
 use interfaces::{
     Body, ComponentName, Control, Direction, FieldSet, FieldSpec, Grid, Handshake, Message,
-    PeerState, Stream, Topic, Transport, TransportError, catalogue,
+    Publisher, Stream, Subscriber, Topic, Transport, TransportError, catalogue,
 };
 use thiserror::Error;
 
@@ -44,13 +51,29 @@ pub enum DriverError {
         /// This process.
         producer: ComponentName,
     },
-    /// The ice stopped answering.
-    #[error("the ice is gone (no feedback for step {step}): {source}")]
+    /// The ice died.
+    #[error("the ice process is gone (waiting for {waiting_for})")]
     IceGone {
-        /// Step.
-        step: u64,
-        /// The timeout.
+        /// What this process was waiting for, e.g. "the feedback of step 3".
+        waiting_for: String,
+    },
+    /// A message from the ice could not be decoded or is invalid.
+    #[error("{producer} rejected the ice's message (waiting for {waiting_for}): {source}")]
+    Rejected {
+        /// This process.
+        producer: ComponentName,
+        /// What it was waiting for.
+        waiting_for: String,
+        /// Why.
         source: Box<TransportError>,
+    },
+    /// A valid message of the ice that is not the one expected now (step, model time, grid).
+    #[error("{producer} rejected the ice's feedback: {source}")]
+    Protocol {
+        /// This process.
+        producer: ComponentName,
+        /// What is wrong.
+        source: ProtocolError,
     },
     /// The ice aborted the run.
     #[error("the ice aborted the run: {0}")]
@@ -94,7 +117,37 @@ pub struct ForcingSummary {
     pub feedback_fingerprint: f64,
 }
 
-/// Runs the loop: `fields(t)` gives the fields at model time `t`.
+impl DriverError {
+    /// Whether the ice should be told with an `Abort`: not when it aborted itself or is gone.
+    pub fn tells_ice(&self) -> bool {
+        !matches!(self, DriverError::Aborted(_) | DriverError::IceGone { .. })
+    }
+
+    fn waiting(e: TransportError, producer: &ComponentName, waiting_for: String) -> Self {
+        match e {
+            TransportError::PeerGone { .. } => DriverError::IceGone { waiting_for },
+            e @ TransportError::Decode { .. } => DriverError::Rejected {
+                producer: producer.clone(),
+                waiting_for,
+                source: Box::new(e),
+            },
+            e => DriverError::Transport(e),
+        }
+    }
+}
+
+/// The ports of a forcing process's coupling with the ice.
+struct Ports {
+    ice_handshake: Box<dyn Subscriber>,
+    feedback: Box<dyn Subscriber>,
+    ice_control: Box<dyn Subscriber>,
+    handshake: Box<dyn Publisher>,
+    data: Box<dyn Publisher>,
+    control: Box<dyn Publisher>,
+}
+
+/// Runs the loop: `fields(t)` gives the fields at model time `t`. Any error is sent to the ice
+/// as an `Abort` first.
 pub fn run_forcing(
     t: &mut dyn Transport,
     plan: &ForcingPlan,
@@ -103,14 +156,35 @@ pub fn run_forcing(
     let run = t.run().clone();
     let me = t.component().clone();
     let ice = ComponentName::ice();
-    let mut ice_handshake = t.subscriber(&Topic::new(&run, &ice, Stream::Handshake))?;
-    let feedback_stream = plan.feedback.stream();
-    let mut feedback = t.subscriber(&Topic::new(&run, &ice, feedback_stream))?;
-    let mut ice_control = t.subscriber(&Topic::new(&run, &ice, Stream::Control))?;
-    let mut hs_pub = t.publisher(&Topic::new(&run, &me, Stream::Handshake))?;
-    let mut data_pub = t.publisher(&Topic::new(&run, &me, Stream::ToIce))?;
-    let mut control_pub = t.publisher(&Topic::new(&run, &me, Stream::Control))?;
+    let mut ports = Ports {
+        ice_handshake: t.subscriber(&Topic::new(&run, &ice, Stream::Handshake))?,
+        feedback: t.subscriber(&Topic::new(&run, &ice, plan.feedback.stream()))?,
+        ice_control: t.subscriber(&Topic::new(&run, &ice, Stream::Control))?,
+        handshake: t.publisher(&Topic::new(&run, &me, Stream::Handshake))?,
+        data: t.publisher(&Topic::new(&run, &me, Stream::ToIce))?,
+        control: t.publisher(&Topic::new(&run, &me, Stream::Control))?,
+    };
+    let mut at = (0, plan.start_time_s);
+    let result = forcing_loop(t, &mut ports, plan, fields, &mut at);
+    if let Err(e) = &result
+        && e.tells_ice()
+    {
+        publish_abort(&mut *ports.control, at.0, at.1, &e.to_string());
+    }
+    result
+}
 
+/// The loop itself; `at` follows the step and model time reached (for the `Abort` header).
+fn forcing_loop(
+    t: &mut dyn Transport,
+    ports: &mut Ports,
+    plan: &ForcingPlan,
+    fields: &mut dyn FnMut(f64) -> FieldSet,
+    at: &mut (u64, f64),
+) -> Result<ForcingSummary, DriverError> {
+    let run = t.run().clone();
+    let me = t.component().clone();
+    let ice = ComponentName::ice();
     let provides: Vec<FieldSpec> = catalogue::fields_of(plan.provides)
         .map(FieldSpec::of)
         .collect();
@@ -132,60 +206,62 @@ pub fn run_forcing(
             end_time_s: plan.start_time_s + plan.interval_s * plan.steps as f64,
         }),
     );
-    for p in [&mut hs_pub, &mut data_pub, &mut control_pub] {
-        p.wait_for_subscribers(1, plan.timeout)?;
+    for p in [&mut ports.handshake, &mut ports.data, &mut ports.control] {
+        wait_for_subscribers_of(t, &ice, &mut **p, 1, plan.timeout)
+            .map_err(|e| DriverError::waiting(e, &me, "the ice's subscribers".into()))?;
     }
-    hs_pub.publish(&hs)?;
+    ports.handshake.publish(&hs)?;
 
-    let theirs = ice_handshake.receive(plan.timeout)?;
+    let what = || "the ice's handshake".to_owned();
+    let theirs = receive_from(t, &ice, &what, &mut *ports.ice_handshake, plan.timeout)
+        .map_err(|e| DriverError::waiting(e, &me, what()))?;
     let Body::Handshake(theirs) = theirs.body else {
         unreachable!("decode_for checks the stream")
     };
     for need in theirs.needs.iter().filter(|n| n.direction == plan.provides) {
         if !provides.iter().any(|p| p.name == need.name) {
-            let err = DriverError::MissingField {
+            return Err(DriverError::MissingField {
                 name: need.name.clone(),
                 direction: need.direction,
                 producer: me.clone(),
-            };
-            abort(&mut *control_pub, &run, &me, &err);
-            return Err(err);
+            });
         }
     }
     if (theirs.coupling_interval_s - plan.interval_s).abs() > 1e-9 * plan.interval_s {
-        let err = DriverError::Interval {
+        return Err(DriverError::Interval {
             ice: theirs.coupling_interval_s,
             ours: plan.interval_s,
             producer: me.clone(),
-        };
-        abort(&mut *control_pub, &run, &me, &err);
-        return Err(err);
+        });
     }
+    let schedule = Schedule {
+        start_s: plan.start_time_s,
+        interval_s: plan.interval_s,
+    };
+    let ice_grid: Grid = theirs.grid.clone().unwrap_or_else(|| plan.grid.clone());
+    let feedback_topic = ports.feedback.topic().to_string();
 
     let mut fingerprint = 0.0;
     for step in 0..plan.steps {
-        let t_k = plan.start_time_s + plan.interval_s * step as f64;
+        let t_k = schedule.time_of(step);
+        *at = (step, t_k);
         let set = fields(t_k);
-        data_pub.publish(&Message::new(
+        ports.data.publish(&Message::new(
             &run,
             &me,
             step,
             t_k,
             Body::fields(plan.provides, set),
         ))?;
-        let (which, reply) =
-            match receive_first(&mut [&mut *feedback, &mut *ice_control], plan.timeout) {
-                Ok(x) => x,
-                Err(e @ TransportError::Timeout { .. })
-                    if t.peer_state(&ice)? != PeerState::Alive =>
-                {
-                    return Err(DriverError::IceGone {
-                        step,
-                        source: Box::new(e),
-                    });
-                }
-                Err(e) => return Err(e.into()),
-            };
+        let what = || format!("the feedback of step {step}");
+        let (which, reply) = receive_first_from(
+            t,
+            &ice,
+            &what,
+            &mut [&mut *ports.feedback, &mut *ports.ice_control],
+            plan.timeout,
+        )
+        .map_err(|e| DriverError::waiting(e, &me, what()))?;
         if which == 1 {
             match reply.body {
                 Body::Control(Control::Abort { reason }) => {
@@ -193,42 +269,43 @@ pub fn run_forcing(
                 }
                 other => {
                     return Err(DriverError::Unexpected {
-                        topic: ice_control.topic().to_string(),
+                        topic: ports.ice_control.topic().to_string(),
                         what: format!("{other:?} while waiting for feedback of step {step}"),
                     });
                 }
             }
         }
-        if reply.header.step != step {
-            return Err(DriverError::Unexpected {
-                topic: feedback.topic().to_string(),
-                what: format!(
-                    "feedback for step {} while at step {step}",
-                    reply.header.step
-                ),
-            });
-        }
+        check_step_message(&reply, &feedback_topic, step, &schedule, &ice_grid).map_err(
+            |source| DriverError::Protocol {
+                producer: me.clone(),
+                source,
+            },
+        )?;
         if let Some((_, set)) = reply.body.field_set()
             && let Some(f) = set.fields.first()
         {
             fingerprint += f.data.iter().sum::<f64>() / f.data.len() as f64;
         }
     }
-    control_pub.publish(&Message::new(
+    *at = (plan.steps, schedule.time_of(plan.steps));
+    ports.control.publish(&Message::new(
         &run,
         &me,
         plan.steps,
-        plan.start_time_s + plan.interval_s * plan.steps as f64,
+        schedule.time_of(plan.steps),
         Body::Control(Control::Finish),
     ))?;
     // Wait for the ice to acknowledge before leaving: a departing publisher may take messages
     // not yet taken by a subscriber with it.
-    match ice_control.receive(plan.timeout)?.body {
+    let what = || "the ice's Finish".to_owned();
+    let ack = receive_from(t, &ice, &what, &mut *ports.ice_control, plan.timeout)
+        .map_err(|e| DriverError::waiting(e, &me, what()))?;
+    match ack.body {
         Body::Control(Control::Finish) => {}
         Body::Control(Control::Abort { reason }) => return Err(DriverError::Aborted(reason)),
         other => {
             return Err(DriverError::Unexpected {
-                topic: ice_control.topic().to_string(),
+                topic: ports.ice_control.topic().to_string(),
                 what: format!("{other:?} instead of the ice's Finish"),
             });
         }
@@ -237,24 +314,4 @@ pub fn run_forcing(
         steps: plan.steps,
         feedback_fingerprint: fingerprint,
     })
-}
-
-fn abort(
-    p: &mut dyn interfaces::Publisher,
-    run: &interfaces::RunId,
-    me: &ComponentName,
-    why: &DriverError,
-) {
-    let msg = Message::new(
-        run,
-        me,
-        0,
-        0.0,
-        Body::Control(Control::Abort {
-            reason: why.to_string(),
-        }),
-    );
-    if let Err(e) = p.publish(&msg) {
-        tracing::warn!("could not send abort: {e}");
-    }
 }

@@ -2,9 +2,18 @@
 //!
 //! 1. Read the ocean's handshake, check it provides every field the ice needs (an error names
 //!    the missing one), announce the ice's own handshake.
-//! 2. For every step: receive the ocean fields of t_k, compute the feedback, publish it.
+//! 2. For every step k: receive the ocean fields of t_k, check they are those of step k (step
+//!    index, model time `start + k × interval`, the handshake's grid), compute the feedback,
+//!    publish it.
 //! 3. Stop on the ocean's `Finish` (acknowledged with the ice's own `Finish`), or with an error
-//!    on `Abort`, a timeout, or a dead peer.
+//!    on `Abort`, a timeout, a rejected message, or a dead peer (noticed within a fraction of a
+//!    second: waits check the ocean's liveness between slices).
+//! 4. Whatever error stops the loop is first sent to the ocean as `Abort { reason }` (unless the
+//!    ocean itself aborted or is gone), so the ocean stops at once with the ice's reason.
+//!
+//! The pieces a coupling loop needs beyond the physics are separate functions —
+//! [`IcePorts::open`], [`receive_ocean_handshake`], [`receive_forcing`], [`tell_ocean`] — so the
+//! loop that replaces the ice-at-rest placeholder calls the same checks.
 //!
 //! The feedback computed here is the ice-at-rest feedback (concentration 1, the quadratic
 //! water stress of a current on motionless ice, the ocean heat flux taken up by the ice): the
@@ -12,10 +21,11 @@
 
 use std::time::{Duration, Instant};
 
-use interfaces::transport::receive_first;
+use interfaces::protocol::{ProtocolError, Schedule, check_step_message};
+use interfaces::transport::{receive_first_from, receive_from, wait_for_subscribers_of};
 use interfaces::{
-    Body, ComponentName, Control, Direction, Field, FieldSet, FieldSpec, Handshake, Message,
-    PeerState, Stream, Topic, Transport, TransportError, catalogue,
+    Body, ComponentName, Control, Direction, Field, FieldSet, FieldSpec, Grid, Handshake, Message,
+    PeerState, Publisher, Stream, Subscriber, Topic, Transport, TransportError, catalogue,
 };
 use thiserror::Error;
 
@@ -33,15 +43,29 @@ pub enum IceLoopError {
     /// The ocean does not provide a field the ice needs.
     #[error("the ocean's handshake does not provide {0:?}, which the ice needs")]
     MissingField(String),
+    /// The ocean's handshake announces no grid for its fields.
+    #[error("the ocean's handshake announces no grid for its fields")]
+    NoGrid,
     /// The ocean aborted.
     #[error("the ocean aborted the run: {0}")]
     Aborted(String),
     /// The ocean died.
-    #[error("the ocean process is gone (waiting for step {step})")]
+    #[error("the ocean process is gone (waiting for {waiting_for})")]
     OceanGone {
-        /// Step waited for.
-        step: u64,
+        /// What the ice was waiting for, e.g. "the forcing of step 3".
+        waiting_for: String,
     },
+    /// A message from the ocean could not be decoded or is invalid (NaN, wrong size, version…).
+    #[error("the ice rejected the ocean's message (waiting for {waiting_for}): {source}")]
+    Rejected {
+        /// What the ice was waiting for.
+        waiting_for: String,
+        /// Why.
+        source: Box<TransportError>,
+    },
+    /// A valid message that is not the one expected now (step, model time, grid).
+    #[error("the ice rejected the ocean's forcing: {0}")]
+    Protocol(#[from] ProtocolError),
     /// A field that must be present is absent from a message.
     #[error("step {step}: ocean message lacks {name:?}")]
     FieldAbsent {
@@ -50,6 +74,28 @@ pub enum IceLoopError {
         /// Field.
         name: &'static str,
     },
+}
+
+impl IceLoopError {
+    /// Whether the ocean should be told with an `Abort`: not when it aborted itself or is gone.
+    pub fn tells_ocean(&self) -> bool {
+        !matches!(
+            self,
+            IceLoopError::Aborted(_) | IceLoopError::OceanGone { .. }
+        )
+    }
+
+    /// Wraps a transport error met while waiting for `waiting_for` from the ocean.
+    fn waiting(e: TransportError, waiting_for: String) -> Self {
+        match e {
+            TransportError::PeerGone { .. } => IceLoopError::OceanGone { waiting_for },
+            e @ TransportError::Decode { .. } => IceLoopError::Rejected {
+                waiting_for,
+                source: Box::new(e),
+            },
+            e => IceLoopError::Transport(e),
+        }
+    }
 }
 
 /// What the ice loop did.
@@ -103,41 +149,168 @@ pub fn ice_at_rest_feedback(
     }
 }
 
-/// Runs the ice side against the ocean until it finishes.
+/// The ports of the ice's side of the ocean coupling.
+pub struct IcePorts {
+    /// The ocean's handshake.
+    pub ocean_handshake: Box<dyn Subscriber>,
+    /// The ocean's forcing.
+    pub forcing: Box<dyn Subscriber>,
+    /// The ocean's control stream.
+    pub ocean_control: Box<dyn Subscriber>,
+    /// The ice's handshake.
+    pub handshake: Box<dyn Publisher>,
+    /// The ice's feedback for the ocean.
+    pub feedback: Box<dyn Publisher>,
+    /// The ice's control stream.
+    pub control: Box<dyn Publisher>,
+}
+
+impl std::fmt::Debug for IcePorts {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("IcePorts")
+            .field("forcing", self.forcing.topic())
+            .field("feedback", self.feedback.topic())
+            .finish()
+    }
+}
+
+impl IcePorts {
+    /// Creates every subscriber and publisher of the ice's ocean coupling.
+    pub fn open(t: &mut dyn Transport) -> Result<Self, TransportError> {
+        let run = t.run().clone();
+        let ice = t.component().clone();
+        let ocean = ComponentName::ocean();
+        Ok(Self {
+            ocean_handshake: t.subscriber(&Topic::new(&run, &ocean, Stream::Handshake))?,
+            forcing: t.subscriber(&Topic::new(&run, &ocean, Stream::ToIce))?,
+            ocean_control: t.subscriber(&Topic::new(&run, &ocean, Stream::Control))?,
+            handshake: t.publisher(&Topic::new(&run, &ice, Stream::Handshake))?,
+            feedback: t.publisher(&Topic::new(&run, &ice, Stream::ToOcean))?,
+            control: t.publisher(&Topic::new(&run, &ice, Stream::Control))?,
+        })
+    }
+}
+
+/// What the ocean sent while the ice waited for forcing.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FromOcean {
+    /// The forcing of the expected step, checked.
+    Forcing(Message),
+    /// The ocean finished the run (the `Finish` message).
+    Finish(Message),
+}
+
+/// The schedule and grid the ocean's handshake fixes for the run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OceanTerms {
+    /// The handshake itself.
+    pub handshake: Handshake,
+    /// Model time of each step.
+    pub schedule: Schedule,
+    /// Grid of the ocean's fields.
+    pub grid: Grid,
+}
+
+/// Waits for the ocean's handshake (failing fast if the ocean was seen and has gone) and checks
+/// it: every field of `needs` provided, a grid announced.
+pub fn receive_ocean_handshake(
+    t: &mut dyn Transport,
+    sub: &mut dyn Subscriber,
+    needs: &[&str],
+    timeout: Duration,
+) -> Result<OceanTerms, IceLoopError> {
+    let what = || "the ocean's handshake".to_owned();
+    let msg = receive_from(t, &ComponentName::ocean(), &what, sub, timeout)
+        .map_err(|e| IceLoopError::waiting(e, what()))?;
+    let Body::Handshake(hs) = msg.body else {
+        unreachable!("decode_for checks the stream")
+    };
+    for need in needs {
+        if !hs.provides.iter().any(|p| p.name == *need) {
+            return Err(IceLoopError::MissingField((*need).to_owned()));
+        }
+    }
+    let grid = hs.grid.clone().ok_or(IceLoopError::NoGrid)?;
+    Ok(OceanTerms {
+        schedule: Schedule {
+            start_s: hs.start_time_s,
+            interval_s: hs.coupling_interval_s,
+        },
+        grid,
+        handshake: hs,
+    })
+}
+
+/// Waits for the ocean's forcing of `step` (or its `Finish`), watching the ocean's liveness, and
+/// checks the forcing is that of `step`: step index, model time, the handshake's grid.
+pub fn receive_forcing(
+    t: &mut dyn Transport,
+    ports: &mut IcePorts,
+    step: u64,
+    terms: &OceanTerms,
+    timeout: Duration,
+) -> Result<FromOcean, IceLoopError> {
+    let ocean = ComponentName::ocean();
+    let what = || format!("the forcing of step {step}");
+    loop {
+        let (which, msg) = receive_first_from(
+            t,
+            &ocean,
+            &what,
+            &mut [&mut *ports.forcing, &mut *ports.ocean_control],
+            timeout,
+        )
+        .map_err(|e| IceLoopError::waiting(e, what()))?;
+        if which == 1 {
+            match msg.body {
+                Body::Control(Control::Finish) => return Ok(FromOcean::Finish(msg)),
+                Body::Control(Control::Abort { reason }) => {
+                    return Err(IceLoopError::Aborted(reason));
+                }
+                _ => continue,
+            }
+        }
+        let topic = ports.forcing.topic().to_string();
+        check_step_message(&msg, &topic, step, &terms.schedule, &terms.grid)?;
+        return Ok(FromOcean::Forcing(msg));
+    }
+}
+
+/// Tells the ocean why the ice stops (`Abort` with the error as reason), unless the ocean
+/// aborted itself or is gone. Best effort: a failure to send is logged.
+pub fn tell_ocean(control: &mut dyn Publisher, step: u64, model_time_s: f64, why: &IceLoopError) {
+    if why.tells_ocean() {
+        interfaces::transport::publish_abort(control, step, model_time_s, &why.to_string());
+    }
+}
+
+/// Runs the ice side against the ocean until it finishes. Any error is sent to the ocean as an
+/// `Abort` first (see [`tell_ocean`]).
 pub fn run_ice_loop(
     t: &mut dyn Transport,
     timeout: Duration,
 ) -> Result<IceLoopSummary, IceLoopError> {
-    let run = t.run().clone();
-    let ice = t.component().clone();
-    let ocean = ComponentName::ocean();
-    let mut ocean_hs = t.subscriber(&Topic::new(&run, &ocean, Stream::Handshake))?;
-    let mut forcing = t.subscriber(&Topic::new(&run, &ocean, Stream::ToIce))?;
-    let mut ocean_control = t.subscriber(&Topic::new(&run, &ocean, Stream::Control))?;
-    let mut hs_pub = t.publisher(&Topic::new(&run, &ice, Stream::Handshake))?;
-    let mut feedback = t.publisher(&Topic::new(&run, &ice, Stream::ToOcean))?;
-    let mut control_pub = t.publisher(&Topic::new(&run, &ice, Stream::Control))?;
-
-    let theirs = ocean_hs.receive(timeout)?;
-    let start = theirs.header.model_time_s;
-    let Body::Handshake(hs) = theirs.body else {
-        unreachable!("decode_for checks the stream")
-    };
-    for need in NEEDS {
-        if !hs.provides.iter().any(|p| p.name == need) {
-            let why = IceLoopError::MissingField(need.to_owned());
-            let _ = control_pub.publish(&Message::new(
-                &run,
-                &ice,
-                0,
-                start,
-                Body::Control(Control::Abort {
-                    reason: why.to_string(),
-                }),
-            ));
-            return Err(why);
-        }
+    let mut ports = IcePorts::open(t)?;
+    let mut at = (0, 0.0);
+    let result = ice_at_rest_loop(t, &mut ports, timeout, &mut at);
+    if let Err(e) = &result {
+        tell_ocean(&mut *ports.control, at.0, at.1, e);
     }
+    result
+}
+
+/// The loop itself; `at` follows the step and model time reached (for the `Abort` header).
+fn ice_at_rest_loop(
+    t: &mut dyn Transport,
+    ports: &mut IcePorts,
+    timeout: Duration,
+    at: &mut (u64, f64),
+) -> Result<IceLoopSummary, IceLoopError> {
+    let ocean = ComponentName::ocean();
+    tracing::info!(run = %t.run(), "ice: waiting for the ocean's handshake");
+    let terms = receive_ocean_handshake(t, &mut *ports.ocean_handshake, &NEEDS, timeout)?;
+    let hs = &terms.handshake;
+    *at = (0, hs.start_time_s);
     let needs = catalogue::fields_of(Direction::OceanToIce)
         .filter(|q| NEEDS.contains(&q.name))
         .map(FieldSpec::of)
@@ -145,18 +318,24 @@ pub fn run_ice_loop(
     let provides = catalogue::fields_of(Direction::IceToOcean)
         .map(FieldSpec::of)
         .collect();
-    for p in [&mut hs_pub, &mut feedback, &mut control_pub] {
-        p.wait_for_subscribers(1, timeout)?;
+    for p in [
+        &mut ports.handshake,
+        &mut ports.feedback,
+        &mut ports.control,
+    ] {
+        wait_for_subscribers_of(t, &ocean, &mut **p, 1, timeout)
+            .map_err(|e| IceLoopError::waiting(e, "the ocean's subscribers".into()))?;
     }
-    hs_pub.publish(&Message::new(
+    let (run, ice) = (t.run().clone(), t.component().clone());
+    ports.handshake.publish(&Message::new(
         &run,
         &ice,
         0,
-        start,
+        hs.start_time_s,
         Body::Handshake(Handshake {
             provides,
             needs,
-            grid: hs.grid.clone(),
+            grid: Some(terms.grid.clone()),
             coupling_interval_s: hs.coupling_interval_s,
             start_time_s: hs.start_time_s,
             end_time_s: hs.end_time_s,
@@ -166,45 +345,32 @@ pub fn run_ice_loop(
     let mut summary = IceLoopSummary::default();
     let mut busy = 0.0;
     loop {
-        let (which, msg) = match receive_first(&mut [&mut *forcing, &mut *ocean_control], timeout) {
-            Ok(x) => x,
-            Err(TransportError::Timeout { .. }) if t.peer_state(&ocean)? != PeerState::Alive => {
-                return Err(IceLoopError::OceanGone {
-                    step: summary.steps,
-                });
+        let step = summary.steps;
+        *at = (step, terms.schedule.time_of(step));
+        let msg = match receive_forcing(t, ports, step, &terms, timeout)? {
+            FromOcean::Forcing(msg) => msg,
+            FromOcean::Finish(msg) => {
+                // Acknowledge, so the ocean knows the run closed cleanly before it exits
+                // (a publisher that leaves may take undelivered messages with it).
+                ports.control.publish(&Message::new(
+                    &run,
+                    &ice,
+                    msg.header.step,
+                    msg.header.model_time_s,
+                    Body::Control(Control::Finish),
+                ))?;
+                // Stay until the ocean has taken it and left: a message is delivered only
+                // while its publisher exists.
+                let deadline = Instant::now() + timeout;
+                while t.peer_state(&ocean)? == PeerState::Alive && Instant::now() < deadline {
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                break;
             }
-            Err(e) => return Err(e.into()),
         };
-        if which == 1 {
-            match msg.body {
-                Body::Control(Control::Finish) => {
-                    // Acknowledge, so the ocean knows the run closed cleanly before it exits
-                    // (a publisher that leaves may take undelivered messages with it).
-                    control_pub.publish(&Message::new(
-                        &run,
-                        &ice,
-                        msg.header.step,
-                        msg.header.model_time_s,
-                        Body::Control(Control::Finish),
-                    ))?;
-                    // Stay until the ocean has taken it and left: a message is delivered only
-                    // while its publisher exists.
-                    let deadline = Instant::now() + timeout;
-                    while t.peer_state(&ocean)? == PeerState::Alive && Instant::now() < deadline {
-                        std::thread::sleep(Duration::from_millis(5));
-                    }
-                    break;
-                }
-                Body::Control(Control::Abort { reason }) => {
-                    return Err(IceLoopError::Aborted(reason));
-                }
-                _ => continue,
-            }
-        }
         let t0 = Instant::now();
-        let step = msg.header.step;
         let Some((_, set)) = msg.body.field_set() else {
-            unreachable!("decode_for checks the stream")
+            unreachable!("check_step_message checks for fields")
         };
         let get = |name: &'static str| {
             set.get(name)
@@ -217,7 +383,7 @@ pub fn run_ice_loop(
             .iter()
             .map(|f| 8 * f.data.len() as u64)
             .sum::<u64>();
-        feedback.publish(&Message::new(
+        ports.feedback.publish(&Message::new(
             &run,
             &ice,
             step,
