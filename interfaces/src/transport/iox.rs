@@ -124,6 +124,46 @@ fn cleanup_dead_nodes(node: &Node<ipc_threadsafe::Service>) -> (u64, u64) {
     (cleaned, failed)
 }
 
+/// Where POSIX shared memory lives on Linux.
+const SHM_DIR: &str = "/dev/shm";
+
+/// Removes iceoryx2 shared-memory segments that were never initialised: empty, write-only (the
+/// state between `shm_open` and `ftruncate`) and older than iceoryx2's creation timeout, i.e.
+/// left by a process killed while it created a service. iceoryx2's dead-node cleanup, which runs
+/// when any node is created, opens the dynamic configuration of each service of a dead node and
+/// waits for an empty segment to grow, without a timeout: one such segment made every later
+/// node creation on the host hang for ever. A live creator truncates its segment right after
+/// creating it, so an old empty one has no owner. Runs before the node is created.
+fn remove_unfinished_segments(config: &iceoryx2::config::Config) {
+    use std::os::unix::fs::PermissionsExt;
+    let g = &config.global;
+    let prefix = g.prefix.to_string();
+    let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        if !entry.file_name().to_string_lossy().starts_with(&prefix) {
+            continue;
+        }
+        let Ok(meta) = entry.metadata() else { continue };
+        let old = meta
+            .modified()
+            .ok()
+            .and_then(|m| m.elapsed().ok())
+            .is_some_and(|age| age > g.creation_timeout);
+        if meta.is_file() && meta.len() == 0 && meta.permissions().mode() & 0o777 == 0o200 && old {
+            match std::fs::remove_file(entry.path()) {
+                Ok(()) => tracing::info!(
+                    "removed the never-initialised segment {}",
+                    entry.path().display()
+                ),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => tracing::warn!("cannot remove {}: {e}", entry.path().display()),
+            }
+        }
+    }
+}
+
 /// Removes the files of a dead node's directory that were never completed (still owner
 /// read-write, the mode iceoryx2 gives a file until it is written in full).
 fn remove_unfinished_files(dir: &std::path::Path) {
@@ -180,6 +220,7 @@ impl IoxTransport {
         crate::signals::install();
         let name = NodeName::new(&node_name(&cfg.run, &cfg.component))
             .map_err(|e| err(format!("node name: {e:?}")))?;
+        remove_unfinished_segments(iceoryx2::config::Config::global_config());
         let node = NodeBuilder::new()
             .name(&name)
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)

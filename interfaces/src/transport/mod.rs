@@ -390,7 +390,13 @@ pub fn receive_first_from(
 ) -> Result<(usize, Message), TransportError> {
     let deadline = Instant::now() + timeout;
     loop {
-        check_peer(t, peer, waiting_for)?;
+        if let Err(gone) = check_peer(t, peer, waiting_for) {
+            // What the peer sent before it left (its Abort, typically) comes first.
+            return match receive_first(subs, Duration::ZERO) {
+                Err(TransportError::Timeout { .. }) => Err(gone),
+                other => other,
+            };
+        }
         let left = deadline.saturating_duration_since(Instant::now());
         match receive_first(subs, left.min(LIVENESS_SLICE)) {
             Err(TransportError::Timeout { .. }) if !left.is_zero() => {}
@@ -447,10 +453,26 @@ pub fn wait_for_subscribers_of(
     }
 }
 
+/// Longest time a component that sent `Abort` stays for its peer to take it and leave (a
+/// message is delivered only while its publisher exists).
+pub const ABORT_LINGER: Duration = Duration::from_secs(2);
+
+/// Waits until `peer` is no longer alive, at most `bound` (so that a last message reaches it).
+pub fn wait_until_gone(t: &mut dyn Transport, peer: &ComponentName, bound: Duration) {
+    let deadline = Instant::now() + bound;
+    while Instant::now() < deadline && !crate::signals::termination_requested() {
+        match t.peer_state(peer) {
+            Ok(PeerState::Alive) => std::thread::sleep(Duration::from_millis(5)),
+            _ => return,
+        }
+    }
+}
+
 /// Publishes `Control::Abort { reason }` on `control` (a topic of this component's control
 /// stream), best effort: waits briefly for a subscriber (so the peer that is about to be left
 /// alone learns why), truncates an over-long reason, and logs instead of failing if it cannot
-/// be sent. Every coupling loop calls it before it stops with an error.
+/// be sent. Every coupling loop calls it before it stops with an error, then
+/// [`wait_until_gone`] with [`ABORT_LINGER`].
 pub fn publish_abort(
     control: &mut dyn Publisher,
     step: u64,
