@@ -17,7 +17,8 @@ use std::time::Duration;
 
 use interfaces::protocol::{ProtocolError, Schedule, check_step_message};
 use interfaces::transport::{
-    publish_abort, receive_first_from, receive_from, wait_for_subscribers_of,
+    ABORT_LINGER, publish_abort, receive_first_from, receive_from, wait_for_subscribers_of,
+    wait_until_gone,
 };
 use interfaces::{
     Body, ComponentName, Control, Direction, FieldSet, FieldSpec, Grid, Handshake, Message,
@@ -168,8 +169,9 @@ pub fn run_forcing(
     let result = forcing_loop(t, &mut ports, plan, fields, &mut at);
     if let Err(e) = &result
         && e.tells_ice()
+        && publish_abort(&mut *ports.control, at.0, at.1, &e.to_string())
     {
-        publish_abort(&mut *ports.control, at.0, at.1, &e.to_string());
+        wait_until_gone(t, &ComponentName::ice(), ABORT_LINGER);
     }
     result
 }

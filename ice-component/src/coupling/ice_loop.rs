@@ -277,10 +277,19 @@ pub fn receive_forcing(
 }
 
 /// Tells the ocean why the ice stops (`Abort` with the error as reason), unless the ocean
-/// aborted itself or is gone. Best effort: a failure to send is logged.
-pub fn tell_ocean(control: &mut dyn Publisher, step: u64, model_time_s: f64, why: &IceLoopError) {
-    if why.tells_ocean() {
-        interfaces::transport::publish_abort(control, step, model_time_s, &why.to_string());
+/// aborted itself or is gone, and stays until the ocean has left (at most
+/// [`ABORT_LINGER`](interfaces::transport::ABORT_LINGER)) so the message reaches it. Best
+/// effort: a failure to send is logged.
+pub fn tell_ocean(
+    t: &mut dyn Transport,
+    control: &mut dyn Publisher,
+    step: u64,
+    model_time_s: f64,
+    why: &IceLoopError,
+) {
+    use interfaces::transport::{ABORT_LINGER, publish_abort, wait_until_gone};
+    if why.tells_ocean() && publish_abort(control, step, model_time_s, &why.to_string()) {
+        wait_until_gone(t, &ComponentName::ocean(), ABORT_LINGER);
     }
 }
 
@@ -294,7 +303,7 @@ pub fn run_ice_loop(
     let mut at = (0, 0.0);
     let result = ice_at_rest_loop(t, &mut ports, timeout, &mut at);
     if let Err(e) = &result {
-        tell_ocean(&mut *ports.control, at.0, at.1, e);
+        tell_ocean(t, &mut *ports.control, at.0, at.1, e);
     }
     result
 }
