@@ -35,8 +35,14 @@ pub struct Proc {
 impl Proc {
     /// Starts `program` with `args`.
     pub fn spawn(program: &str, args: &[&str]) -> std::io::Result<Proc> {
+        Self::spawn_env(program, args, &[])
+    }
+
+    /// Starts `program` with `args` and the environment variables `env` added.
+    pub fn spawn_env(program: &str, args: &[&str], env: &[(&str, &str)]) -> std::io::Result<Proc> {
         let mut child = Command::new(program)
             .args(args)
+            .envs(env.iter().copied())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()?;
@@ -96,6 +102,21 @@ impl Proc {
                     self.seen.join("\n")
                 ),
             }
+        }
+    }
+
+    /// Waits for the exit within `timeout` and returns the status and the time of the exit (as
+    /// seen by a 5 ms poll), or `None` after `timeout` (the process is left running).
+    pub fn exit_within(&mut self, timeout: Duration) -> Option<(ExitStatus, Instant)> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                return Some((s, Instant::now()));
+            }
+            if Instant::now() >= deadline {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(5));
         }
     }
 

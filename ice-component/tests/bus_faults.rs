@@ -1,0 +1,555 @@
+//! Faults of standalone `seaice ice` / `seaice ocean` processes, over each transport (the
+//! `bus_faults!` block at the bottom instantiates every test once per backend):
+//!
+//! - a peer killed with SIGKILL mid-run is reported by the other within [`DETECT_BOUND`], without
+//!   a supervisor, naming the dead peer (the measured time is printed: run with `--nocapture`);
+//! - a message the ice rejects (NaN) makes it send `Abort`, so the ocean stops at once with the
+//!   ice's reason;
+//! - forcing of the wrong step, at the wrong model time or on another grid is rejected by the
+//!   ice naming expected and received, and the peer gets `Abort`; the same for the feedback on
+//!   the ocean's side;
+//! - a second process with the run id and component of a live one is refused;
+//! - (iceoryx2) a process killed during start-up leaves nothing that a fresh start cannot clean.
+//!
+//! The test itself plays the ocean or the ice where it must send a faulty message.
+
+use std::time::{Duration, Instant};
+
+use forcing_mock::ocean::{OceanParams, ocean_fields};
+use ice_component::coupling::ice_loop::ice_at_rest_feedback;
+use interfaces::transport::{self, TransportConfig, zenoh::ZenohConfig};
+use interfaces::{
+    Backend, Body, ComponentName, Control, Direction, FieldSpec, Grid, Handshake, Message,
+    Publisher, RunId, Stream, Subscriber, Topic, Transport, catalogue, codec, testkit,
+};
+use seaice_tests::{Proc, unique_run_id};
+
+const SEAICE: &str = env!("CARGO_BIN_EXE_seaice");
+/// Longest wait for anything that must happen (start-up on a loaded 2-core machine included).
+const T: Duration = Duration::from_secs(60);
+/// A dead peer or an `Abort` must be acted on within this time.
+const DETECT_BOUND: Duration = Duration::from_secs(2);
+/// Logging that shows every ice step (so a test knows the loop runs).
+const STEP_LOG: (&str, &str) = ("RUST_LOG", "info,zenoh=warn,ice_component::coupling=debug");
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free loopback port")
+}
+
+/// One run of one backend: its run id and, for zenoh, the endpoint the listening side uses.
+struct Bus {
+    backend: Backend,
+    run: String,
+    endpoint: String,
+}
+
+impl Bus {
+    fn new(backend: Backend, tag: &str) -> Self {
+        Self {
+            backend,
+            run: unique_run_id(tag),
+            endpoint: format!("tcp/127.0.0.1:{}", free_port()),
+        }
+    }
+
+    /// Command-line arguments of a `seaice` role that listens (zenoh) or connects.
+    fn args(&self, role: &str, listen: bool) -> Vec<String> {
+        let mut v: Vec<String> = [role, "--transport", self.backend.as_str(), "--run-id"]
+            .map(String::from)
+            .to_vec();
+        v.push(self.run.clone());
+        if self.backend == Backend::Zenoh {
+            v.push(if listen { "--listen" } else { "--connect" }.into());
+            v.push(self.endpoint.clone());
+        }
+        v
+    }
+
+    fn ice_args(&self) -> Vec<String> {
+        let mut v = self.args("ice", true);
+        v.extend(["--timeout".into(), "60".into()]);
+        v
+    }
+
+    fn ocean_args(&self, listen: bool) -> Vec<String> {
+        let mut v = self.args("ocean", listen);
+        for a in ["--steps", "1000000", "--interval", "60", "--timeout", "60"] {
+            v.push(a.into());
+        }
+        v
+    }
+
+    /// A transport of this run inside the test, as `component`; for zenoh it listens on the
+    /// run's endpoint if `listen`, else connects to it.
+    fn open(&self, component: &str, listen: bool) -> Box<dyn Transport> {
+        let mut cfg = TransportConfig::new(
+            self.backend,
+            RunId::new(self.run.clone()).unwrap(),
+            ComponentName::new(component).unwrap(),
+        );
+        cfg.zenoh = if listen {
+            ZenohConfig::hub(&self.endpoint)
+        } else {
+            ZenohConfig::spoke(&self.endpoint)
+        };
+        cfg.send_timeout = Duration::from_secs(10);
+        transport::open(&cfg).unwrap_or_else(|e| panic!("open {component}: {e}"))
+    }
+
+    fn run_id(&self) -> RunId {
+        RunId::new(self.run.clone()).unwrap()
+    }
+}
+
+fn spawn(args: &[String]) -> Proc {
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    Proc::spawn_env(SEAICE, &a, &[STEP_LOG]).expect("spawn seaice")
+}
+
+/// Starts a standalone ice and ocean and waits until the ice has done a few steps.
+fn running_pair(bus: &Bus) -> (Proc, Proc) {
+    let mut ice = spawn(&bus.ice_args());
+    let ocean = spawn(&bus.ocean_args(false));
+    ice.wait_line("ice step done", T);
+    (ice, ocean)
+}
+
+/// Waits for `p` to exit within `bound` of `t0`; returns the output and the time it took.
+fn exit_after(p: &mut Proc, t0: Instant, bound: Duration, what: &str) -> (String, Duration) {
+    let Some((status, at)) = p.exit_within(T) else {
+        p.kill();
+        panic!("{what}: no exit within {T:?}:\n{}", p.output().join("\n"));
+    };
+    let dt = at - t0;
+    let text = p.output().join("\n");
+    assert!(!status.success(), "{what}: exited successfully:\n{text}");
+    assert!(!text.contains("panicked"), "{what}: {text}");
+    assert!(dt < bound, "{what}: took {dt:?} (bound {bound:?}):\n{text}");
+    (text, dt)
+}
+
+/// SIGKILL of the ocean: the ice exits non-zero within [`DETECT_BOUND`], naming the ocean and
+/// the step it waited for (before: only at its 60 s timeout).
+pub fn killed_ocean_is_reported_by_the_ice(backend: Backend) {
+    let bus = Bus::new(backend, "kill-ocean");
+    let (mut ice, mut ocean) = running_pair(&bus);
+    ocean.kill();
+    let t0 = Instant::now();
+    let (text, dt) = exit_after(&mut ice, t0, DETECT_BOUND, "ice after the ocean's SIGKILL");
+    assert!(
+        text.contains("the ocean process is gone (waiting for the forcing of step"),
+        "{text}"
+    );
+    eprintln!("{backend:?}: ice reported the killed ocean after {dt:?}");
+}
+
+/// SIGKILL of the ice: the ocean exits non-zero within [`DETECT_BOUND`], naming the ice and the
+/// step it waited for.
+pub fn killed_ice_is_reported_by_the_ocean(backend: Backend) {
+    let bus = Bus::new(backend, "kill-ice");
+    let (mut ice, mut ocean) = running_pair(&bus);
+    ice.kill();
+    let t0 = Instant::now();
+    let (text, dt) = exit_after(
+        &mut ocean,
+        t0,
+        DETECT_BOUND,
+        "ocean after the ice's SIGKILL",
+    );
+    assert!(
+        text.contains("the ice process is gone (waiting for the feedback of step"),
+        "{text}"
+    );
+    eprintln!("{backend:?}: ocean reported the killed ice after {dt:?}");
+}
+
+/// Encoded bytes of a valid ocean→ice message with its first value replaced by NaN (which no
+/// publisher would send: the test uses `publish_unchecked`).
+fn nan_forcing(run: &RunId) -> Vec<u8> {
+    const MARK: f64 = 0.123_456_789_012_345_6;
+    let mut msg = testkit::ocean_message(run, &testkit::cartesian_grid(4, 4), 3, 0, 1);
+    if let Body::OceanToIce(set) = &mut msg.body {
+        set.fields[0].data[0] = MARK;
+    }
+    let mut bytes = codec::encode_to_vec(&msg).unwrap();
+    let mark = MARK.to_le_bytes();
+    let at = bytes
+        .windows(8)
+        .position(|w| w == mark)
+        .expect("the marked value in the encoding");
+    bytes[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+    assert!(codec::decode(&bytes).is_err(), "the bytes must be invalid");
+    bytes
+}
+
+/// A NaN in the forcing: the ice rejects it, sends `Abort` with its reason, and the ocean stops
+/// within [`DETECT_BOUND`] with that reason (before: the ocean learnt only at its timeout).
+pub fn rejected_message_aborts_the_ocean(backend: Backend) {
+    let bus = Bus::new(backend, "bad-msg");
+    let (mut ice, mut ocean) = running_pair(&bus);
+    let run = bus.run_id();
+    let mut injector = bus.open("injector", false);
+    let mut p = injector
+        .publisher(&Topic::new(&run, &ComponentName::ocean(), Stream::ToIce))
+        .unwrap();
+    p.wait_for_subscribers(1, T).unwrap();
+    p.publish_unchecked(&nan_forcing(&run)).unwrap();
+    let t0 = Instant::now();
+    let (ice_text, _) = exit_after(&mut ice, t0, DETECT_BOUND, "ice after the bad message");
+    assert!(
+        ice_text.contains("the ice rejected the ocean's message") && ice_text.contains("value NaN"),
+        "{ice_text}"
+    );
+    let (text, dt) = exit_after(&mut ocean, t0, DETECT_BOUND, "ocean after the ice's Abort");
+    assert!(
+        text.contains("the ice aborted the run: the ice rejected the ocean's message")
+            && text.contains("value NaN"),
+        "{text}"
+    );
+    eprintln!("{backend:?}: ocean stopped with the ice's reason {dt:?} after the bad message");
+}
+
+/// The test's end of a coupling: three subscribers and three publishers of the peer's and its
+/// own streams.
+struct Fake {
+    t: Box<dyn Transport>,
+    handshake_in: Box<dyn Subscriber>,
+    data_in: Box<dyn Subscriber>,
+    control_in: Box<dyn Subscriber>,
+    handshake_out: Box<dyn Publisher>,
+    data_out: Box<dyn Publisher>,
+    control_out: Box<dyn Publisher>,
+}
+
+impl Fake {
+    fn new(bus: &Bus, me: &str, peer: &str, listen: bool) -> Self {
+        let mut t = bus.open(me, listen);
+        let run = bus.run_id();
+        let (me_c, peer_c) = (
+            ComponentName::new(me).unwrap(),
+            ComponentName::new(peer).unwrap(),
+        );
+        let (data_in, data_out) = if me == "ocean" {
+            (Stream::ToOcean, Stream::ToIce)
+        } else {
+            (Stream::ToIce, Stream::ToOcean)
+        };
+        let mut sub = |c: &ComponentName, s| t.subscriber(&Topic::new(&run, c, s)).unwrap();
+        let handshake_in = sub(&peer_c, Stream::Handshake);
+        let data_in = sub(&peer_c, data_in);
+        let control_in = sub(&peer_c, Stream::Control);
+        let mut publ = |s| t.publisher(&Topic::new(&run, &me_c, s)).unwrap();
+        let handshake_out = publ(Stream::Handshake);
+        let data_out = publ(data_out);
+        let control_out = publ(Stream::Control);
+        Self {
+            t,
+            handshake_in,
+            data_in,
+            control_in,
+            handshake_out,
+            data_out,
+            control_out,
+        }
+    }
+
+    fn msg(&self, step: u64, time: f64, body: Body) -> Message {
+        Message::new(self.t.run(), self.t.component(), step, time, body)
+    }
+
+    /// Waits for the peer's `Abort` on its control stream and returns the reason.
+    fn abort_reason(&mut self) -> String {
+        let got = self.control_in.receive(DETECT_BOUND);
+        match got.map(|m| m.body) {
+            Ok(Body::Control(Control::Abort { reason })) => reason,
+            other => panic!("expected the peer's Abort within {DETECT_BOUND:?}, got {other:?}"),
+        }
+    }
+}
+
+/// What the test's ocean does wrong in its first forcing message.
+#[derive(Clone, Copy, Debug)]
+enum Fault {
+    /// Sends step 1 first.
+    Step,
+    /// Sends step 0 one second late.
+    Time,
+    /// Sends step 0 on a grid one row taller than the handshake's.
+    Grid,
+}
+
+const START: f64 = testkit::CASE_START_S;
+const INTERVAL: f64 = 60.0;
+
+/// The test plays the ocean against a real `seaice ice`, sends a forcing message with `fault`:
+/// the ice exits naming expected and received, and the test receives its `Abort` with the same.
+fn ice_rejects_forcing(backend: Backend, fault: Fault, expected: &str) {
+    let bus = Bus::new(backend, "bad-forcing");
+    let mut ice = spawn(&bus.ice_args());
+    let mut o = Fake::new(&bus, "ocean", "ice", false);
+    let grid = testkit::cartesian_grid(8, 6);
+    let provides: Vec<FieldSpec> = catalogue::fields_of(Direction::OceanToIce)
+        .map(FieldSpec::of)
+        .collect();
+    let hs = o.msg(
+        0,
+        START,
+        Body::Handshake(Handshake {
+            provides,
+            needs: vec![],
+            grid: Some(grid.clone()),
+            coupling_interval_s: INTERVAL,
+            start_time_s: START,
+            end_time_s: START + 10.0 * INTERVAL,
+        }),
+    );
+    for p in [&mut o.handshake_out, &mut o.data_out, &mut o.control_out] {
+        p.wait_for_subscribers(1, T).unwrap();
+    }
+    o.handshake_out.publish(&hs).unwrap();
+    o.handshake_in.receive(T).expect("the ice's handshake");
+    let p = OceanParams::default();
+    let (step, time, on) = match fault {
+        Fault::Step => (1, START + INTERVAL, grid.clone()),
+        Fault::Time => (0, START + 1.0, grid.clone()),
+        Fault::Grid => (0, START, testkit::cartesian_grid(8, 7)),
+    };
+    let forcing = o.msg(step, time, Body::OceanToIce(ocean_fields(&p, &on, time)));
+    o.data_out.publish(&forcing).unwrap();
+    let t0 = Instant::now();
+    let reason = o.abort_reason();
+    assert!(
+        reason.contains(expected),
+        "{fault:?}: Abort reason: {reason}"
+    );
+    // Leave, as a peer does on Abort (the ice stays until then, so that its Abort arrives).
+    drop(o);
+    let (text, _) = exit_after(&mut ice, t0, DETECT_BOUND, "ice after the faulty forcing");
+    assert!(text.contains(expected), "{fault:?}: {text}");
+}
+
+pub fn forcing_of_the_wrong_step_is_rejected(backend: Backend) {
+    ice_rejects_forcing(backend, Fault::Step, "expected step 0, received step 1");
+}
+
+pub fn forcing_at_the_wrong_model_time_is_rejected(backend: Backend) {
+    ice_rejects_forcing(
+        backend,
+        Fault::Time,
+        "step 0: expected model time 948674400 s (start + step × interval), received 948674401 s",
+    );
+}
+
+pub fn forcing_on_another_grid_is_rejected(backend: Backend) {
+    ice_rejects_forcing(
+        backend,
+        Fault::Grid,
+        "expected fields on the handshake's grid 8×6 Cartesian",
+    );
+}
+
+/// The test plays the ice against a real `seaice ocean` and answers step 0 with feedback one
+/// second late, then (in a second run) on another grid: the ocean exits naming expected and
+/// received, and the test receives its `Abort`.
+fn ocean_rejects_feedback(backend: Backend, fault: Fault, expected: &str) {
+    let bus = Bus::new(backend, "bad-feedback");
+    let mut i = Fake::new(&bus, "ice", "ocean", true);
+    let mut ocean = spawn(&bus.ocean_args(false));
+    let theirs = i.handshake_in.receive(T).expect("the ocean's handshake");
+    let Body::Handshake(hs) = theirs.body else {
+        panic!("not a handshake")
+    };
+    let grid: Grid = hs.grid.clone().unwrap();
+    let mine = Handshake {
+        provides: catalogue::fields_of(Direction::IceToOcean)
+            .map(FieldSpec::of)
+            .collect(),
+        needs: vec![],
+        grid: Some(grid.clone()),
+        ..hs.clone()
+    };
+    for p in [&mut i.handshake_out, &mut i.data_out, &mut i.control_out] {
+        p.wait_for_subscribers(1, T).unwrap();
+    }
+    i.handshake_out
+        .publish(&i.msg(0, hs.start_time_s, Body::Handshake(mine)))
+        .unwrap();
+    let forcing = i.data_in.receive(T).expect("the forcing of step 0");
+    let (time, on) = match fault {
+        Fault::Time => (forcing.header.model_time_s + 1.0, grid),
+        Fault::Grid => (forcing.header.model_time_s, testkit::cartesian_grid(3, 2)),
+        Fault::Step => unreachable!("the ocean's step check predates this test"),
+    };
+    let n = on.len();
+    let fb = ice_at_rest_feedback(&vec![0.1; n], &vec![0.0; n], &vec![2.0; n], &on);
+    i.data_out
+        .publish(&i.msg(0, time, Body::IceToOcean(fb)))
+        .unwrap();
+    let t0 = Instant::now();
+    let reason = i.abort_reason();
+    assert!(
+        reason.contains(expected),
+        "{fault:?}: Abort reason: {reason}"
+    );
+    drop(i);
+    let (text, _) = exit_after(
+        &mut ocean,
+        t0,
+        DETECT_BOUND,
+        "ocean after the faulty feedback",
+    );
+    assert!(text.contains(expected), "{fault:?}: {text}");
+}
+
+pub fn feedback_at_the_wrong_model_time_is_rejected(backend: Backend) {
+    ocean_rejects_feedback(
+        backend,
+        Fault::Time,
+        "step 0: expected model time 948674400 s (start + step × interval), received 948674401 s",
+    );
+}
+
+pub fn feedback_on_another_grid_is_rejected(backend: Backend) {
+    ocean_rejects_feedback(
+        backend,
+        Fault::Grid,
+        "expected fields on the handshake's grid 600×480 lon/lat",
+    );
+}
+
+/// A second ice of a run whose ice is alive is refused at once with "run id in use" (before,
+/// over iceoryx2, both ran and the run failed later with "feedback for step 0 while at step 1").
+pub fn second_ice_of_a_live_run_is_refused(backend: Backend) {
+    let bus = Bus::new(backend, "in-use");
+    let mut first = spawn(&bus.ice_args());
+    first.wait_line("waiting for the ocean's handshake", T);
+    let mut args = bus.args("ice", false);
+    args.extend(["--timeout".into(), "60".into()]);
+    let mut second = spawn(&args);
+    let t0 = Instant::now();
+    let (text, dt) = exit_after(&mut second, t0, T, "second ice");
+    assert!(
+        text.contains(&format!("run id {:?} is in use", bus.run)),
+        "{text}"
+    );
+    if backend == Backend::Iceoryx2 {
+        assert!(text.contains(&format!("(pid {})", first.id())), "{text}");
+    }
+    assert!(
+        first.exit_within(Duration::from_millis(200)).is_none(),
+        "the first ice must keep running"
+    );
+    eprintln!("{backend:?}: second ice refused after {dt:?}");
+}
+
+macro_rules! bus_faults {
+    ($name:ident, $backend:expr) => {
+        mod $name {
+            use super::*;
+            #[test]
+            fn killed_ocean_is_reported_by_the_ice() {
+                super::killed_ocean_is_reported_by_the_ice($backend)
+            }
+            #[test]
+            fn killed_ice_is_reported_by_the_ocean() {
+                super::killed_ice_is_reported_by_the_ocean($backend)
+            }
+            #[test]
+            fn rejected_message_aborts_the_ocean() {
+                super::rejected_message_aborts_the_ocean($backend)
+            }
+            #[test]
+            fn forcing_of_the_wrong_step_is_rejected() {
+                super::forcing_of_the_wrong_step_is_rejected($backend)
+            }
+            #[test]
+            fn forcing_at_the_wrong_model_time_is_rejected() {
+                super::forcing_at_the_wrong_model_time_is_rejected($backend)
+            }
+            #[test]
+            fn forcing_on_another_grid_is_rejected() {
+                super::forcing_on_another_grid_is_rejected($backend)
+            }
+            #[test]
+            fn feedback_at_the_wrong_model_time_is_rejected() {
+                super::feedback_at_the_wrong_model_time_is_rejected($backend)
+            }
+            #[test]
+            fn feedback_on_another_grid_is_rejected() {
+                super::feedback_on_another_grid_is_rejected($backend)
+            }
+            #[test]
+            fn second_ice_of_a_live_run_is_refused() {
+                super::second_ice_of_a_live_run_is_refused($backend)
+            }
+        }
+    };
+}
+
+bus_faults!(iceoryx2, Backend::Iceoryx2);
+bus_faults!(zenoh, Backend::Zenoh);
+
+/// iceoryx2: processes SIGKILLed during start-up (while they create their services and ports)
+/// leave node directories with unfinished files that iceoryx2's own cleanup never removed (every
+/// later start logged failed cleanups for ever). A fresh start now reports no failed cleanup,
+/// removes every stale node, and does not take the dead ice of its run id for a live one.
+#[test]
+fn iceoryx2_fresh_start_cleans_nodes_killed_during_start_up() {
+    let run = unique_run_id("startup-kill");
+    let log = ("RUST_LOG", "info,interfaces::transport::iox=debug");
+    let start = |timeout: &str| {
+        let args = [
+            "ice",
+            "--transport",
+            "iceoryx2",
+            "--run-id",
+            &run,
+            "--timeout",
+            timeout,
+        ];
+        Proc::spawn_env(SEAICE, &args, &[log]).expect("spawn seaice")
+    };
+    const MARK: &str = "created iceoryx2 node ";
+    let mut ids = Vec::new();
+    for k in 0..8 {
+        let mut p = start("30");
+        let line = p.wait_line(MARK, T);
+        let tail = &line[line.find(MARK).unwrap() + MARK.len()..];
+        ids.push(
+            tail.chars()
+                .take_while(char::is_ascii_digit)
+                .collect::<String>(),
+        );
+        // Into the creation of the services and ports (each file written with an fsync).
+        std::thread::sleep(Duration::from_millis(2 * k));
+        p.kill();
+    }
+    let mut fresh = start("1");
+    let (status, out) = fresh.wait_exit(T);
+    let text = out.join("\n");
+    assert!(!status.success(), "{text}");
+    assert!(
+        !text.contains("is in use"),
+        "a dead node taken for a live one:\n{text}"
+    );
+    assert!(
+        text.contains(&format!("no message on seaice/{run}/ocean/handshake")),
+        "{text}"
+    );
+    for line in out.iter().filter(|l| l.contains("dead iceoryx2 nodes:")) {
+        assert!(
+            line.ends_with(" 0 failed"),
+            "failed cleanups: {line}\n{text}"
+        );
+    }
+    let dir = interfaces::transport::iox::node_directory();
+    let left: Vec<&String> = ids.iter().filter(|id| dir.join(id).exists()).collect();
+    assert!(
+        left.is_empty(),
+        "stale node directories remain in {}: {left:?}\n{text}",
+        dir.display()
+    );
+}
