@@ -199,16 +199,7 @@ fn sigint_or_sigterm_during_a_scene_run_writes_complete_outputs_marked_incomplet
     for (sig, name) in [(libc::SIGINT, "INT"), (libc::SIGTERM, "TERM")] {
         let (scene, dir) = long_dynamics(&format!("sig{name}"));
         let out = dir.join("out");
-        let mut p = Proc::spawn(
-            SEAICE,
-            &[
-                "run",
-                scene.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-            ],
-        )
-        .unwrap();
+        let mut p = common::spawn_scene_run(&scene, &out);
         p.wait_line("SPH dynamics only", T);
         std::thread::sleep(Duration::from_millis(1500));
         assert_eq!(manifest(&out)["status"], "running");
@@ -239,16 +230,7 @@ fn sigint_or_sigterm_during_a_scene_run_writes_complete_outputs_marked_incomplet
 fn sigkill_during_a_scene_run_leaves_no_output_that_reads_as_valid() {
     let (scene, dir) = long_dynamics("sigkill");
     let out = dir.join("out");
-    let mut p = Proc::spawn(
-        SEAICE,
-        &[
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-    )
-    .unwrap();
+    let mut p = common::spawn_scene_run(&scene, &out);
     p.wait_line("SPH dynamics only", T);
     std::thread::sleep(Duration::from_millis(1000));
     p.kill();

@@ -315,16 +315,7 @@ fn run_probe(label: &str, text: &str, leaf: &str) -> Result<(), String> {
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, text).unwrap();
     let out = dir.join("out");
-    let mut p = Proc::spawn(
-        SEAICE,
-        &[
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-    )
-    .unwrap();
+    let mut p = common::spawn_scene_run(&scene, &out);
     let (status, lines) = p.wait_exit(RUN_TIMEOUT);
     let text = lines.join("\n");
     let verdict = match status.code() {

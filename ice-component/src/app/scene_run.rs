@@ -49,6 +49,25 @@ pub fn check_scene(path: &Path) -> Result<()> {
     }
 }
 
+/// Prepares the output folder (manifest `running`) and installs the SIGINT/SIGTERM handler
+/// that [`interrupted`] reads.
+fn open_output(
+    path: &Path,
+    choice: &OutChoice,
+    name: &str,
+    kind: &str,
+    (start_s, end_s): (f64, f64),
+) -> Result<RunOutput> {
+    let dir = choice.dir.clone().unwrap_or_else(|| default_out(path));
+    let out = RunOutput::create(
+        &dir,
+        choice.force,
+        Manifest::start(path, name, kind, start_s, end_s),
+    )?;
+    interfaces::signals::install();
+    Ok(out)
+}
+
 /// Stop request of a scene run: SIGINT or SIGTERM (the handler is installed by the caller).
 fn interrupted() -> bool {
     interfaces::signals::termination_requested()
@@ -56,19 +75,13 @@ fn interrupted() -> bool {
 
 fn run_column_scene(path: &Path, choice: &OutChoice) -> Result<()> {
     let scene = load_column_scene(path)?;
-    let dir = choice.dir.clone().unwrap_or_else(|| default_out(path));
-    let mut out = RunOutput::create(
-        &dir,
-        choice.force,
-        Manifest::start(
-            path,
-            &scene.name,
-            "column",
-            scene.start_s,
-            scene.start_s + scene.duration_s,
-        ),
+    let mut out = open_output(
+        path,
+        choice,
+        &scene.name,
+        "column",
+        (scene.start_s, scene.start_s + scene.duration_s),
     )?;
-    interfaces::signals::install();
     eprintln!(
         "seaice run: {} — one column, {} layers, {} h from {} in steps of {} s",
         scene.name,
@@ -266,19 +279,13 @@ fn check_time_step(scene: &DynScene) -> Result<()> {
 
 fn run_dynamics_scene(path: &Path, choice: &OutChoice) -> Result<()> {
     let scene = load_dynamics_scene(path)?;
-    let dir = choice.dir.clone().unwrap_or_else(|| default_out(path));
-    let mut out = RunOutput::create(
-        &dir,
-        choice.force,
-        Manifest::start(
-            path,
-            &scene.name,
-            "dynamics",
-            scene.start_s,
-            scene.start_s + scene.duration_s,
-        ),
+    let mut out = open_output(
+        path,
+        choice,
+        &scene.name,
+        "dynamics",
+        (scene.start_s, scene.start_s + scene.duration_s),
     )?;
-    interfaces::signals::install();
     eprintln!("seaice run: {} — SPH dynamics only", scene.name);
     describe_dynamics(&scene);
     let t0 = Instant::now();

@@ -16,9 +16,9 @@ pub fn repo() -> PathBuf {
         .to_path_buf()
 }
 
-/// Runs `seaice run <scene> --out <out>`, requires success within `timeout`, returns its output.
-pub fn run_scene_to(scene: &Path, out: &Path, timeout: Duration) -> Vec<String> {
-    let mut p = Proc::spawn(
+/// Starts `seaice run <scene> --out <out>`.
+pub fn spawn_scene_run(scene: &Path, out: &Path) -> Proc {
+    Proc::spawn(
         env!("CARGO_BIN_EXE_seaice"),
         &[
             "run",
@@ -27,7 +27,12 @@ pub fn run_scene_to(scene: &Path, out: &Path, timeout: Duration) -> Vec<String> 
             out.to_str().expect("UTF-8 path"),
         ],
     )
-    .expect("seaice starts");
+    .expect("seaice starts")
+}
+
+/// Runs `seaice run <scene> --out <out>`, requires success within `timeout`, returns its output.
+pub fn run_scene_to(scene: &Path, out: &Path, timeout: Duration) -> Vec<String> {
+    let mut p = spawn_scene_run(scene, out);
     let (status, lines) = p.wait_exit(timeout);
     assert!(status.success(), "{}", lines.join("\n"));
     lines
