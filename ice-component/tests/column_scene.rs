@@ -183,7 +183,7 @@ fn scene_errors_name_field_value_and_range() {
         "[forcing]",
         "[physics]\nsalinity = { kind = \"per-layer\", values = [1.0, 2.0] }\n[forcing]",
     ));
-    assert_eq!(f, "physics.salinity (per layer)");
+    assert_eq!(f, "physics.salinity.values");
     // Unknown keys and bad types are TOML errors with the position.
     match parse_column_scene(
         &GOOD.replace("thickness_m", "thicknes_m"),

@@ -139,7 +139,9 @@ impl Manifest {
         Self {
             tool: "seaice".into(),
             version: env!("CARGO_PKG_VERSION").into(),
-            command: std::env::args().collect(),
+            command: std::env::args_os()
+                .map(|a| a.to_string_lossy().into_owned())
+                .collect(),
             scene: scene.display().to_string(),
             scene_name: scene_name.into(),
             kind: kind.into(),
@@ -201,18 +203,27 @@ impl RunOutput {
                         what: describe(&names),
                     });
                 }
-                let listed: Vec<String> = std::fs::read_to_string(dir.join(MANIFEST))
+                // Ours only if the manifest parses as a seaice manifest; then only the plain
+                // file names it lists that are in this folder.
+                let previous = std::fs::read_to_string(dir.join(MANIFEST))
                     .ok()
                     .and_then(|t| serde_json::from_str::<Manifest>(&t).ok())
-                    .map(|m| m.outputs.into_iter().map(|o| o.file).collect())
-                    .unwrap_or_default();
+                    .filter(|m| m.tool == "seaice");
+                let listed: Vec<String> = previous
+                    .iter()
+                    .flat_map(|m| m.outputs.iter().map(|o| o.file.clone()))
+                    .filter(|f| {
+                        Path::new(f).file_name().is_some_and(|n| n == f.as_str())
+                            && names.contains(f)
+                    })
+                    .collect();
+                let tmp_manifest = format!(".{MANIFEST}.tmp");
                 let foreign: Vec<String> = names
                     .iter()
                     .filter(|n| {
-                        *n != MANIFEST
-                            && *n != STAGING
-                            && **n != format!(".{MANIFEST}.tmp")
-                            && !listed.contains(n)
+                        let ours = previous.is_some()
+                            && (*n == MANIFEST || *n == STAGING || **n == tmp_manifest);
+                        !ours && !listed.contains(n)
                     })
                     .cloned()
                     .collect();
@@ -223,15 +234,15 @@ impl RunOutput {
                     });
                 }
                 // The manifest goes first: a folder without one is visibly not a finished run.
-                let m = dir.join(MANIFEST);
-                if m.exists() {
-                    std::fs::remove_file(&m).map_err(io(&m, "removing"))?;
-                }
-                for n in &listed {
+                for n in [MANIFEST, tmp_manifest.as_str()] {
                     let p = dir.join(n);
                     if p.exists() {
                         std::fs::remove_file(&p).map_err(io(&p, "removing"))?;
                     }
+                }
+                for n in &listed {
+                    let p = dir.join(n);
+                    std::fs::remove_file(&p).map_err(io(&p, "removing"))?;
                 }
             }
         }
@@ -267,22 +278,30 @@ impl RunOutput {
     /// Moves every staged file (complete, since its writer returned) into the folder and lists
     /// it in the manifest. Returns the final paths.
     pub fn commit(&mut self, staged: &[PathBuf]) -> Result<Vec<PathBuf>, OutputError> {
-        let mut done = Vec::new();
+        // The manifest lists the files before they move in, so a kill in between leaves a
+        // folder whose every file a later --force recognises.
+        let mut moves = Vec::new();
         for p in staged {
             let name = p
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            let target = self.dir.join(&name);
             let bytes = std::fs::metadata(p)
                 .map_err(io(p, "reading the size of"))?
                 .len();
-            std::fs::rename(p, &target).map_err(io(p, "moving into place"))?;
             self.manifest.outputs.retain(|o| o.file != name);
-            self.manifest.outputs.push(OutputFile { file: name, bytes });
-            done.push(target);
+            self.manifest.outputs.push(OutputFile {
+                file: name.clone(),
+                bytes,
+            });
+            moves.push((p.clone(), self.dir.join(name)));
         }
         self.write_manifest()?;
+        let mut done = Vec::new();
+        for (from, to) in moves {
+            std::fs::rename(&from, &to).map_err(io(&from, "moving into place"))?;
+            done.push(to);
+        }
         Ok(done)
     }
 

@@ -103,24 +103,31 @@ fn run_column_scene(path: &Path, choice: &OutChoice) -> Result<()> {
         (last.time_s - first.time_s) / 3600.0,
         t0.elapsed().as_secs_f64()
     );
-    let csv = out.staged("column.csv");
-    {
-        let f =
-            std::fs::File::create(&csv).with_context(|| format!("creating {}", csv.display()))?;
-        let mut w = std::io::BufWriter::new(f);
-        write_column_csv(&mut w, records, scene.params.layers)
-            .and_then(|()| std::io::Write::flush(&mut w))
-            .with_context(|| format!("writing {}", csv.display()))?;
-    }
-    let nc = out.staged("column.nc");
-    crate::output::netcdf::write_column_netcdf(&nc, &scene, records)?;
-    let figs = crate::output::figures::write_column_figures(
-        out.staging(),
-        records,
-        scene.params.emissivity_ice,
-    )?;
-    let mut staged = vec![csv, nc];
-    staged.extend(figs);
+    let write = |out: &RunOutput| -> Result<Vec<PathBuf>> {
+        let csv = out.staged("column.csv");
+        {
+            let f = std::fs::File::create(&csv)
+                .with_context(|| format!("creating {}", csv.display()))?;
+            let mut w = std::io::BufWriter::new(f);
+            write_column_csv(&mut w, records, scene.params.layers)
+                .and_then(|()| std::io::Write::flush(&mut w))
+                .with_context(|| format!("writing {}", csv.display()))?;
+        }
+        let nc = out.staged("column.nc");
+        crate::output::netcdf::write_column_netcdf(&nc, &scene, records)?;
+        let figs = crate::output::figures::write_column_figures(
+            out.staging(),
+            records,
+            scene.params.emissivity_ice,
+        )?;
+        let mut staged = vec![csv, nc];
+        staged.extend(figs);
+        Ok(staged)
+    };
+    let staged = match write(&out) {
+        Ok(s) => s,
+        Err(e) => return Err(mark_failed(out, scene.start_s, e)),
+    };
     let written = out.commit(&staged)?;
     finish(
         out,
@@ -128,6 +135,16 @@ fn run_column_scene(path: &Path, choice: &OutChoice) -> Result<()> {
         run.stopped.map(|e| e.to_string()),
         &written,
     )
+}
+
+/// A writer failed: the manifest says so (incomplete, with the error; no output listed) before
+/// the error is returned, so the folder never claims a run that is still going.
+fn mark_failed(out: RunOutput, start_s: f64, e: anyhow::Error) -> anyhow::Error {
+    let reason = format!("writing the outputs failed: {e:#}");
+    match out.finish(start_s, Some(reason)) {
+        Ok(_) => e,
+        Err(m) => e.context(format!("the manifest could not be written either: {m}")),
+    }
 }
 
 /// Writes the manifest last and reports; a run that stopped early is an error (exit 1) after
@@ -305,10 +322,18 @@ fn run_dynamics_scene(path: &Path, choice: &OutChoice) -> Result<()> {
         last.max_speed,
         run.coast_contacts
     );
-    let nc = out.staged("dynamics.nc");
-    crate::output::dynamics_netcdf::write_dynamics_netcdf(&nc, &scene, &run)?;
-    let png = crate::output::dynamics_figure::write_dynamics_figure(out.staging(), &scene, &run)?;
-    let written = out.commit(&[nc, png])?;
+    let write = |out: &RunOutput| -> Result<Vec<PathBuf>> {
+        let nc = out.staged("dynamics.nc");
+        crate::output::dynamics_netcdf::write_dynamics_netcdf(&nc, &scene, &run)?;
+        let png =
+            crate::output::dynamics_figure::write_dynamics_figure(out.staging(), &scene, &run)?;
+        Ok(vec![nc, png])
+    };
+    let staged = match write(&out) {
+        Ok(s) => s,
+        Err(e) => return Err(mark_failed(out, scene.start_s, e)),
+    };
+    let written = out.commit(&staged)?;
     let reached = last.time_s;
     finish(out, reached, run.stopped.map(|e| e.to_string()), &written)
 }

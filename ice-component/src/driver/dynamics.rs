@@ -193,6 +193,13 @@ pub fn run_dynamics_until(
         }
         done = s + 1;
     }
+    if matches!(stopped, Some(DynRunError::Interrupted { .. })) && done % per_snapshot != 0 {
+        // Interrupted between steps: the state is that of the last good step; close the
+        // interval there (a failed step may have left the state half-updated, so no snapshot
+        // follows one).
+        let t_end = scene.start_s + done as f64 * scene.dt_s;
+        snapshots.push(snapshot(scene, &d, &p, t_end, outflow, 0, since));
+    }
     Ok(DynRun {
         snapshots,
         particles: p,

@@ -319,7 +319,7 @@ pub const PHYSICS_RANGES: [KeyRange; 24] = [
     ),
     ("base_temperature_k", 268.15, KELVIN, "K"),
     ("min_layered_thickness", 0.001, 0.5, "m"),
-    ("prescribed_surface_temperature_k", 180.0, KELVIN, "K"),
+    ("prescribed_surface_temperature_k", 193.15, KELVIN, "K"),
     ("new_ice_salinity", 0.0, 40.0, "ppt"),
     ("layers", 0.0, 200.0, "layers"),
 ];
@@ -497,7 +497,17 @@ fn physics(c: &Ctx<'_>, r: RawPhysics) -> Result<ThermoParams, SceneError> {
         };
     }
     p.validate().map_err(|e| match e.name {
-        // The only parameter the user writes in another unit (kelvin).
+        // Names the validation uses for what the user writes under other keys or in kelvin.
+        "salinity (per layer)" => c.field(
+            "physics.salinity.values",
+            e.value,
+            &format!("{} (one value per layer: {})", e.allowed, p.layers),
+        ),
+        "surface (prescribed)" => c.field(
+            "physics.prescribed_surface_temperature_k",
+            e.value + KELVIN,
+            "must lie in [193.15, 273.15] K",
+        ),
         "base_temperature" => c.field(
             "physics.base_temperature_k",
             e.value + KELVIN,

@@ -107,6 +107,9 @@ struct RawPhysics {
     coast_slip: Option<f64>,
 }
 
+/// Most lattice or output-grid nodes a scene may ask for (memory stays within a few GB).
+const MAX_NODES: usize = 20_000_000;
+
 /// A validated dynamics scene, ready to run.
 #[derive(Debug)]
 pub struct DynScene {
@@ -291,7 +294,16 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
     let height = domain.y_max - domain.y_min;
     let nx = (width / spacing).floor() as usize;
     let ny = (height / spacing).floor() as usize;
-    if nx * ny > 20_000_000 {
+    if nx == 0 || ny == 0 {
+        return Err(c.field(
+            "ice.spacing_m",
+            spacing,
+            &format!(
+                "is wider than the domain ({width:.0} m × {height:.0} m): no lattice node fits"
+            ),
+        ));
+    }
+    if nx.saturating_mul(ny) > MAX_NODES {
         return Err(c.field(
             "ice.spacing_m",
             spacing,
@@ -401,6 +413,13 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
         ((width / gs).floor() as usize).max(1),
         ((height / gs).floor() as usize).max(1),
     );
+    if gnx.saturating_mul(gny) > MAX_NODES {
+        return Err(c.field(
+            "output.grid_spacing_m",
+            gs,
+            &format!("gives {gnx} × {gny} grid nodes; at most 2e7 are allowed"),
+        ));
+    }
     let grid = Grid2 {
         x0: domain.x_min + 0.5 * (width - (gnx - 1) as f64 * gs),
         y0: domain.y_min + 0.5 * (height - (gny - 1) as f64 * gs),

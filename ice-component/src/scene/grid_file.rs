@@ -65,6 +65,15 @@ pub fn parse_grid(text: &str, path: &Path) -> Result<LonLatGrid, SceneError> {
                             format!("header {k}: {:?} is not a number", v.trim()),
                         )
                     })?;
+                    if let Some(&before) = header.get(k)
+                        && before != v
+                    {
+                        return Err(csv_err(
+                            path,
+                            ln,
+                            format!("header {k} = {v}: given before as {before}"),
+                        ));
+                    }
                     header.insert(k.to_owned(), v);
                 }
             }
@@ -136,11 +145,20 @@ pub fn parse_grid(text: &str, path: &Path) -> Result<LonLatGrid, SceneError> {
             format!("header ny = {nyf}: must be a whole number ≥ 1"),
         ));
     }
-    if !(dlon > 0.0 && dlat > 0.0) {
+    if !(dlon > 0.0 && dlat > 0.0 && dlon <= 10.0 && dlat <= 10.0) {
         return Err(csv_err(
             path,
             1,
-            format!("header dlon = {dlon}, dlat = {dlat}: must be > 0"),
+            format!("header dlon = {dlon}, dlat = {dlat}: must lie in (0, 10] degrees"),
+        ));
+    }
+    if !((-360.0..=360.0).contains(&lon0) && (-90.0..=90.0).contains(&lat0)) {
+        return Err(csv_err(
+            path,
+            1,
+            format!(
+                "header lon0 = {lon0}, lat0 = {lat0}: must lie in [-360, 360] and [-90, 90] degrees"
+            ),
         ));
     }
     if rows != nyf as usize {

@@ -36,6 +36,9 @@ pub fn parse_utc(s: &str) -> Result<f64, String> {
         return Err(bad());
     }
     let y: i64 = d[0].parse().map_err(|_| bad())?;
+    if !(1..=9999).contains(&y) {
+        return Err(format!("{s:?}: the year must lie in 1 to 9999"));
+    }
     let mo: u32 = d[1].parse().map_err(|_| bad())?;
     let da: u32 = d[2].parse().map_err(|_| bad())?;
     let h: u32 = t[0].parse().map_err(|_| bad())?;
@@ -88,6 +91,7 @@ mod tests {
             parse_utc("2000-03-01T00:00:00Z").unwrap()
         );
         assert!(parse_utc("2000-12-31T23:59:59Z").is_ok());
+        assert!(parse_utc("30000000000000000-01-01T00:00:00Z").is_err());
         assert!(parse_utc("2000-01-24 00:40").is_err());
     }
 }
