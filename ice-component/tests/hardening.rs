@@ -460,6 +460,27 @@ fn errors_name_the_key_and_unit_the_user_wrote() {
 }
 
 #[test]
+fn a_lattice_or_grid_that_does_not_fit_is_a_named_error() {
+    let small = dynamics_text()
+        .replace("lon_max = 122.5", "lon_max = 121.1")
+        .replace("lon_min = 119.5", "lon_min = 121.0")
+        .replace("lat_min = 38.7", "lat_min = 40.0")
+        .replace("lat_max = 41.0", "lat_max = 40.1")
+        .replace("lat_min = 39.6 ", "lat_min = 40.0 ");
+    let path = scenes().join("liaodong-dynamics.toml");
+    let e = parse_dynamics_scene(
+        &small.replace("spacing_m = 2500", "spacing_m = 20000"),
+        &path,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("ice.spacing_m = 20000") && e.contains("wider than the domain"),
+        "{e}"
+    );
+}
+
+#[test]
 fn coverage_and_mask_cell_errors_cite_a_real_line() {
     // The series ends before the run: the error points at its last row.
     let e = column_err(&column_text().replace("duration_h = 48.0", "duration_h = 96.0"));

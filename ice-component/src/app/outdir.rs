@@ -333,3 +333,62 @@ impl RunOutput {
         std::fs::rename(&tmp, &m).map_err(io(&m, "moving into place"))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fresh(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("outdir-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn manifest() -> Manifest {
+        Manifest::start(Path::new("s.toml"), "s", "column", 0.0, 3600.0)
+    }
+
+    #[test]
+    fn force_refuses_a_manifest_that_is_not_a_seaice_one() {
+        let d = fresh("foreign-manifest");
+        std::fs::write(d.join(MANIFEST), "{\"name\": \"my web app\"}").unwrap();
+        let e = RunOutput::create(&d, true, manifest()).unwrap_err();
+        assert!(matches!(e, OutputError::Foreign { .. }), "{e}");
+        assert!(d.join(MANIFEST).exists(), "left alone");
+    }
+
+    #[test]
+    fn force_deletes_only_plain_listed_names_inside_the_folder() {
+        let d = fresh("listed");
+        let outside = d.with_extension("keep");
+        std::fs::write(&outside, "mine").unwrap();
+        let mut m = manifest();
+        m.outputs = vec![
+            OutputFile {
+                file: "column.csv".into(),
+                bytes: 1,
+            },
+            OutputFile {
+                file: format!("../{}", outside.file_name().unwrap().to_string_lossy()),
+                bytes: 4,
+            },
+        ];
+        std::fs::write(d.join(MANIFEST), serde_json::to_string(&m).unwrap()).unwrap();
+        std::fs::write(d.join("column.csv"), "x").unwrap();
+        let out = RunOutput::create(&d, true, manifest()).unwrap();
+        assert!(
+            !d.join("column.csv").exists(),
+            "the listed output is replaced"
+        );
+        assert!(
+            outside.exists(),
+            "a name that leaves the folder is never deleted"
+        );
+        out.finish(3600.0, None).unwrap();
+        let m: Manifest =
+            serde_json::from_str(&std::fs::read_to_string(d.join(MANIFEST)).unwrap()).unwrap();
+        assert_eq!(m.status, Status::Complete);
+        let _ = std::fs::remove_file(outside);
+    }
+}
