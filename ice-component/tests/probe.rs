@@ -366,6 +366,22 @@ fn every_accepted_scene_mutation_runs_to_finite_outputs_or_names_its_key() {
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }
 
+/// The file text with `f` applied to every non-blank line from index `from` on.
+fn map_lines(lines: &[&str], from: usize, f: impl Fn(&str) -> String) -> String {
+    let v: Vec<String> = lines
+        .iter()
+        .enumerate()
+        .map(|(k, l)| {
+            if k < from || l.trim().is_empty() {
+                l.to_string()
+            } else {
+                f(l)
+            }
+        })
+        .collect();
+    v.join("\n") + "\n"
+}
+
 /// The shipped weather series, mutated cell by cell and line by line.
 fn csv_cases() -> Vec<(String, String)> {
     let path = common::repo().join("scenes/jz20-2-weather.csv");
@@ -390,33 +406,17 @@ fn csv_cases() -> Vec<(String, String)> {
     };
     for (c, name) in cols.iter().enumerate() {
         // The column removed from the header and every row.
-        let dropped: Vec<String> = lines
-            .iter()
-            .enumerate()
-            .map(|(k, l)| {
-                if k < header || l.trim().is_empty() {
-                    l.to_string()
-                } else {
-                    let mut cells: Vec<&str> = l.split(',').collect();
-                    cells.remove(c);
-                    cells.join(",")
-                }
-            })
-            .collect();
-        out.push((format!("column {name} removed"), dropped.join("\n") + "\n"));
+        let dropped = map_lines(&lines, header, |l| {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            cells.remove(c);
+            cells.join(",")
+        });
+        out.push((format!("column {name} removed"), dropped));
         // The column given twice.
-        let twice: Vec<String> = lines
-            .iter()
-            .enumerate()
-            .map(|(k, l)| {
-                if k < header || l.trim().is_empty() {
-                    l.to_string()
-                } else {
-                    format!("{l},{}", l.split(',').nth(c).unwrap())
-                }
-            })
-            .collect();
-        out.push((format!("column {name} twice"), twice.join("\n") + "\n"));
+        let twice = map_lines(&lines, header, |l| {
+            format!("{l},{}", l.split(',').nth(c).unwrap())
+        });
+        out.push((format!("column {name} twice"), twice));
         for bad in ["NaN", "inf", "-inf", "-1", "1e30", "x", ""] {
             let mut cells: Vec<String> = lines[row].split(',').map(str::to_owned).collect();
             cells[c] = bad.to_owned();
@@ -435,20 +435,12 @@ fn csv_cases() -> Vec<(String, String)> {
     ] {
         let c = cols.iter().position(|n| n.trim() == name).unwrap();
         for v in [lo, hi] {
-            let all: Vec<String> = lines
-                .iter()
-                .enumerate()
-                .map(|(k, l)| {
-                    if k <= header || l.trim().is_empty() {
-                        l.to_string()
-                    } else {
-                        let mut cells: Vec<&str> = l.split(',').collect();
-                        cells[c] = v;
-                        cells.join(",")
-                    }
-                })
-                .collect();
-            out.push((format!("every {name} = {v}"), all.join("\n") + "\n"));
+            let all = map_lines(&lines, header + 1, |l| {
+                let mut cells: Vec<&str> = l.split(',').collect();
+                cells[c] = v;
+                cells.join(",")
+            });
+            out.push((format!("every {name} = {v}"), all));
         }
     }
     out.push(("a row removed".into(), with_line(row, None)));

@@ -146,11 +146,7 @@ fn remove_unfinished_segments(config: &iceoryx2::config::Config) {
             continue;
         }
         let Ok(meta) = entry.metadata() else { continue };
-        let old = meta
-            .modified()
-            .ok()
-            .and_then(|m| m.elapsed().ok())
-            .is_some_and(|age| age > g.creation_timeout);
+        let old = older_than(&meta, g.creation_timeout);
         if meta.is_file() && meta.len() == 0 && meta.permissions().mode() & 0o777 == 0o200 && old {
             match std::fs::remove_file(entry.path()) {
                 Ok(()) => tracing::info!(
@@ -267,11 +263,7 @@ impl IoxTransport {
         for entry in entries.flatten() {
             let path = entry.path();
             let Ok(meta) = entry.metadata() else { continue };
-            let old = meta
-                .modified()
-                .ok()
-                .and_then(|m| m.elapsed().ok())
-                .is_some_and(|age| age > g.creation_timeout);
+            let old = older_than(&meta, g.creation_timeout);
             let unfinished = meta.is_file() && meta.permissions().mode() & 0o777 == 0o600;
             if !(old && unfinished && path.to_string_lossy().ends_with(&suffix)) {
                 continue;
@@ -635,4 +627,12 @@ impl Subscriber for IoxSubscriber {
             },
         )
     }
+}
+
+/// True when the file was last modified more than `age` ago (false if that is unknown).
+fn older_than(meta: &std::fs::Metadata, age: Duration) -> bool {
+    meta.modified()
+        .ok()
+        .and_then(|m| m.elapsed().ok())
+        .is_some_and(|a| a > age)
 }
