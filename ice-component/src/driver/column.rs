@@ -126,6 +126,8 @@ pub fn run_column_until(scene: &ColumnScene, stop: &dyn Fn() -> bool) -> ColumnR
     let (mut acc, mut top, mut bottom, mut worst, mut n) =
         (Fluxes::default(), 0.0, 0.0, 0.0f64, 0usize);
     let mut stopped = None;
+    // The state before the step, restored when the step fails (one buffer, reused).
+    let mut before = col.clone();
     for k in 0..steps {
         let t = scene.start_s + k as f64 * scene.dt_s;
         let time = || crate::scene::time::format_utc(t);
@@ -133,11 +135,11 @@ pub fn run_column_until(scene: &ColumnScene, stop: &dyn Fn() -> bool) -> ColumnR
             stopped = Some(ColumnRunError::Interrupted { time: time() });
             break;
         }
-        let before = col.clone();
+        before.clone_from(&col);
         let r: StepReport = match step(p, &mut col, &scene.forcing_at(t), scene.dt_s) {
             Ok(r) => r,
             Err(source) => {
-                col = before;
+                std::mem::swap(&mut col, &mut before);
                 stopped = Some(ColumnRunError::Step {
                     time: time(),
                     source,
@@ -150,7 +152,7 @@ pub fn run_column_until(scene: &ColumnScene, stop: &dyn Fn() -> bool) -> ColumnR
         // A NaN residual fails in both modes (written so that NaN cannot pass the comparison).
         let within = r.energy_residual.abs() <= MAX_RESIDUAL;
         if !r.energy_residual.is_finite() || (p.latent == LatentHeat::Enthalpy && !within) {
-            col = before;
+            std::mem::swap(&mut col, &mut before);
             stopped = Some(ColumnRunError::Budget {
                 time: time(),
                 residual: r.energy_residual,
