@@ -7,6 +7,7 @@
 pub mod app;
 pub mod coupling;
 pub mod driver;
+pub mod model;
 pub mod dynamics;
 pub mod output;
 pub mod pipeline;

@@ -9,9 +9,11 @@ use std::time::Duration;
 use anyhow::{Result, bail};
 use clap::{Args, Parser, Subcommand};
 use ice_component::app::coupled::{
-    BusChoice, DEFAULT_INTERVAL_S, DEFAULT_STEPS, DEFAULT_TIMEOUT_S, PlanChoice, run_coupled,
-    run_ice, run_ocean,
+    BusChoice, DEFAULT_INTERVAL_S, DEFAULT_STEPS, DEFAULT_TIMEOUT_S, PlanChoice, run_ice, run_ocean,
 };
+use ice_component::app::coupled_run::{default_scene, launch, run_ice_role};
+use ice_component::app::forcing_roles::run_role;
+use ice_component::coupling::peers::Role;
 use ice_component::app::scene_run::{OutChoice, check_scene, run_scene};
 use interfaces::{Backend, RunId};
 
@@ -155,23 +157,25 @@ impl Plan {
 
 #[derive(Subcommand, Debug)]
 enum Cmd {
-    /// Without SCENE: the coupled run, ocean and ice as separate processes, supervised (for now
-    /// the ice side is the ice-at-rest feedback on the 600×480 Bohai grid). With a column or
-    /// dynamics scene: that physics alone (no transport), outputs in --out.
+    /// The coupled run: without SCENE the embedded Liaodong Bay 48 h case (scenes/liaodong-bay.toml),
+    /// or a coupled scene; every role it needs (ice, ocean, atmosphere) as its own process,
+    /// supervised, with a progress bar, a time breakdown and the budgets at the end. With a
+    /// column or dynamics scene: that physics alone (no transport), outputs in --out.
     Run {
-        /// Scene file (TOML), e.g. scenes/jz20-2-column.toml.
+        /// Scene file (TOML), e.g. scenes/jz20-2-column.toml (default: the Liaodong Bay case).
         scene: Option<PathBuf>,
-        /// Output folder of a scene run (default: `out/<scene file stem>`); it must be empty
-        /// or absent.
+        /// Output folder (default: a fresh `out/<scene>-<UTC time>` for coupled runs,
+        /// `out/<scene file stem>` for scene runs); it must be empty or absent.
         #[arg(long)]
         out: Option<PathBuf>,
         /// Replace the outputs of a previous seaice run in --out (files its manifest lists).
         #[arg(long)]
         force: bool,
+        /// Run only the first N coupling steps of a coupled scene (1 to 1000000).
+        #[arg(long, value_parser = parse_steps)]
+        steps: Option<u64>,
         #[command(flatten)]
         bus: Bus,
-        #[command(flatten)]
-        plan: Plan,
     },
     /// Validate a scene and print what it models, what forcing it needs and how its time step
     /// compares with the stability limits.
@@ -179,17 +183,46 @@ enum Cmd {
         /// Scene file (TOML).
         scene: PathBuf,
     },
-    /// The ice component alone (waits for an ocean on the bus).
+    /// The ice component alone: with --scene, the ice of a coupled scene (waits for the peers
+    /// the scene needs on the bus); without, the ocean-only diagnostic loop (ice at rest).
     Ice {
+        /// Coupled scene file.
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Output folder (with --scene).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Replace a previous run's outputs in --out.
+        #[arg(long)]
+        force: bool,
+        /// Run only the first N coupling steps of the scene.
+        #[arg(long, value_parser = parse_steps)]
+        steps: Option<u64>,
         #[command(flatten)]
         bus: Bus,
     },
-    /// The analytic ocean alone (M2 tide on the Bohai grid).
+    /// The ocean alone: with --scene, the scene's [ocean] (M2+K1 tide on its grid); without,
+    /// the uniform M2 diagnostic ocean on the Bohai grid (--steps, --interval).
     Ocean {
+        /// Coupled scene file.
+        #[arg(long)]
+        scene: Option<PathBuf>,
         #[command(flatten)]
         bus: Bus,
         #[command(flatten)]
         plan: Plan,
+    },
+    /// The atmosphere of a coupled scene alone ([atmosphere]: constant, station or analytic
+    /// winter weather on its lon/lat grid).
+    Atmosphere {
+        /// Coupled scene file.
+        #[arg(long)]
+        scene: PathBuf,
+        /// Run only the first N coupling steps of the scene.
+        #[arg(long, value_parser = parse_steps)]
+        steps: Option<u64>,
+        #[command(flatten)]
+        bus: Bus,
     },
 }
 
@@ -208,41 +241,74 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Cmd::Run {
+            scene,
+            out,
+            force,
+            steps,
+            bus,
+        } => {
+            let out = OutChoice { dir: out, force };
+            let kind = match &scene {
+                Some(p) => ice_component::scene::scene_kind(p)?,
+                None => "coupled".to_owned(),
+            };
+            if kind != "coupled" {
+                let scene = scene.unwrap_or_default();
+                let mut given = bus.given();
+                if steps.is_some() {
+                    given.push("--steps");
+                }
+                if !given.is_empty() {
+                    bail!(
+                        "{} appl{} to coupled runs; {} ({kind} scene) runs without a bus (remove {})",
+                        given.join(", "),
+                        if given.len() == 1 { "ies" } else { "y" },
+                        scene.display(),
+                        if given.len() == 1 { "it" } else { "them" }
+                    );
+                }
+                return run_scene(&scene, &out);
+            }
+            let path = scene.unwrap_or_else(default_scene);
+            launch(&path, &bus.choice()?, &out, steps)
+        }
+        Cmd::Check { scene } => check_scene(&scene),
+        Cmd::Ice {
             scene: Some(scene),
             out,
             force,
+            steps,
             bus,
-            plan,
-        } => {
-            let mut given = bus.given();
-            given.extend(plan.given());
-            if !given.is_empty() {
-                bail!(
-                    "{} appl{} to the coupled run without a scene; {} runs without a bus (remove {})",
-                    given.join(", "),
-                    if given.len() == 1 { "ies" } else { "y" },
-                    scene.display(),
-                    if given.len() == 1 { "it" } else { "them" }
-                );
-            }
-            run_scene(&scene, &OutChoice { dir: out, force })
-        }
-        Cmd::Run {
+        } => run_ice_role(&scene, &bus.choice()?, &OutChoice { dir: out, force }, steps),
+        Cmd::Ice {
             scene: None,
             out,
             force,
+            steps,
+            bus,
+        } => {
+            if out.is_some() || force || steps.is_some() {
+                bail!("--out, --force and --steps apply with --scene");
+            }
+            run_ice(&bus.choice()?)
+        }
+        Cmd::Ocean {
+            scene: Some(scene),
             bus,
             plan,
         } => {
-            if out.is_some() || force {
-                bail!(
-                    "--out and --force apply to scene runs (the coupled run writes no files yet)"
-                );
+            if plan.interval.is_some() {
+                bail!("--interval applies without --scene (the scene sets the coupling interval)");
             }
-            run_coupled(&bus.choice()?, &plan.choice())
+            run_role(Role::Ocean, &scene, &bus.choice()?, plan.steps)
         }
-        Cmd::Check { scene } => check_scene(&scene),
-        Cmd::Ice { bus } => run_ice(&bus.choice()?),
-        Cmd::Ocean { bus, plan } => run_ocean(&bus.choice()?, &plan.choice()),
+        Cmd::Ocean {
+            scene: None,
+            bus,
+            plan,
+        } => run_ocean(&bus.choice()?, &plan.choice()),
+        Cmd::Atmosphere { scene, steps, bus } => {
+            run_role(Role::Atmosphere, &scene, &bus.choice()?, steps)
+        }
     }
 }

@@ -36,7 +36,8 @@ pub struct BusChoice {
 }
 
 impl BusChoice {
-    fn open(&self, component: ComponentName) -> Result<Box<dyn transport::Transport>> {
+    /// Opens this choice's transport as `component`.
+    pub fn open(&self, component: ComponentName) -> Result<Box<dyn transport::Transport>> {
         let mut cfg = TransportConfig::new(self.transport, self.run.clone(), component);
         cfg.zenoh = ZenohConfig::from_endpoints(&self.listen, &self.connect);
         transport::open(&cfg).context("opening the transport")

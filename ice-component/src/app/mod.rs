@@ -4,6 +4,8 @@
 //! ([`coupled`]).
 
 pub mod coupled;
+pub mod coupled_run;
+pub mod forcing_roles;
 pub mod outdir;
 pub mod scene_run;
 pub mod supervise;

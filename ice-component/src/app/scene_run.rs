@@ -51,7 +51,7 @@ pub fn check_scene(path: &Path) -> Result<()> {
 
 /// Prepares the output folder (manifest `running`) and installs the SIGINT/SIGTERM handler
 /// that [`interrupted`] reads.
-fn open_output(
+pub(crate) fn open_output(
     path: &Path,
     choice: &OutChoice,
     name: &str,
@@ -139,7 +139,7 @@ fn run_column_scene(path: &Path, choice: &OutChoice) -> Result<()> {
 
 /// A writer failed: the manifest says so (incomplete, with the error; no output listed) before
 /// the error is returned, so the folder never claims a run that is still going.
-fn mark_failed(out: RunOutput, start_s: f64, e: anyhow::Error) -> anyhow::Error {
+pub(crate) fn mark_failed(out: RunOutput, start_s: f64, e: anyhow::Error) -> anyhow::Error {
     let reason = format!("writing the outputs failed: {e:#}");
     match out.finish(start_s, Some(reason)) {
         Ok(_) => e,
@@ -149,7 +149,7 @@ fn mark_failed(out: RunOutput, start_s: f64, e: anyhow::Error) -> anyhow::Error 
 
 /// Writes the manifest last and reports; a run that stopped early is an error (exit 1) after
 /// its outputs were written.
-fn finish(
+pub(crate) fn finish(
     out: RunOutput,
     reached_s: f64,
     reason: Option<String>,

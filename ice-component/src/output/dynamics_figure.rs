@@ -7,6 +7,7 @@ use plotters::prelude::*;
 
 use super::figures::{FigureError, plot_range, register_font};
 use crate::driver::dynamics::{DynRun, Snapshot};
+use crate::dynamics::boundary::Domain;
 use crate::scene::dynamics::DynScene;
 
 /// Colour of a thickness (m) on a white-to-blue-to-purple ramp, saturating at `h_max`.
@@ -32,7 +33,7 @@ fn colour(h: f64, h_max: f64) -> RGBColor {
 
 fn panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
-    scene: &DynScene,
+    (domain, coastline): (&Domain, &[Vec<(f64, f64)>]),
     snap: &Snapshot,
     h_max: f64,
     v_scale: f64,
@@ -40,7 +41,7 @@ fn panel<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let d = &scene.domain;
+    let d = domain;
     let km = |m: f64| m / 1000.0;
     let (x0, x1) = plot_range(km(d.x_min), km(d.x_max))?;
     let (y0, y1) = plot_range(km(d.y_min), km(d.y_max))?;
@@ -92,7 +93,7 @@ where
             }))
             .map_err(|e| e.to_string())?;
     }
-    for seg in &scene.coastline {
+    for seg in coastline {
         chart
             .draw_series(LineSeries::new(
                 seg.iter().map(|&(x, y)| (km(x), km(y))),
@@ -128,49 +129,77 @@ where
     Ok(())
 }
 
-/// Writes `dynamics.png` into `dir`; returns its path.
+/// Writes `dynamics.png` into `dir` (first and last snapshot side by side); returns its path.
 pub fn write_dynamics_figure(
     dir: &Path,
     scene: &DynScene,
     run: &DynRun,
 ) -> Result<PathBuf, FigureError> {
-    register_font();
     let path = dir.join("dynamics.png");
+    let frames: Vec<&Snapshot> = match (run.snapshots.first(), run.snapshots.last()) {
+        (Some(a), Some(b)) => vec![a, b],
+        _ => Vec::new(),
+    };
+    write_map_panels(
+        &path,
+        &scene.name,
+        &scene.domain,
+        &scene.coastline,
+        scene.grid.dx,
+        &frames,
+    )
+}
+
+/// Writes map panels (thickness colour, velocity vectors, land and coast) of `frames` into
+/// `path`, two per row; `cell_m` is the output grid spacing (the longest arrow spans two
+/// cells).
+pub fn write_map_panels(
+    path: &Path,
+    name: &str,
+    domain: &Domain,
+    coastline: &[Vec<(f64, f64)>],
+    cell_m: f64,
+    frames: &[&Snapshot],
+) -> Result<PathBuf, FigureError> {
+    register_font();
+    let path = path.to_path_buf();
     let fail = |message: String| FigureError {
         path: path.clone(),
         message,
     };
-    let (Some(first), Some(last)) = (run.snapshots.first(), run.snapshots.last()) else {
+    if frames.is_empty() {
         return Err(fail("the run has no snapshots".into()));
-    };
+    }
     // Colour and arrow scales from the finite values only.
     let finite_max = |v: &mut dyn Iterator<Item = f64>| {
         v.filter(|x| x.is_finite()).fold(0.0, f64::max).max(1e-3)
     };
-    let h_max = finite_max(&mut [first.max_thickness, last.max_thickness].into_iter());
-    let v_max = finite_max(&mut run.snapshots.iter().map(|s| s.max_speed));
-    // The fastest arrow spans two output cells.
-    let v_scale = 2.0 * scene.grid.dx / 1000.0 / v_max;
-    let d = &scene.domain;
+    let h_max = finite_max(&mut frames.iter().map(|s| s.max_thickness));
+    let v_max = finite_max(&mut frames.iter().map(|s| s.max_speed));
+    let v_scale = 2.0 * cell_m / 1000.0 / v_max;
+    let d = domain;
     let (x0, x1) = plot_range(d.x_min, d.x_max).map_err(&fail)?;
     let (y0, y1) = plot_range(d.y_min, d.y_max).map_err(&fail)?;
     if !v_scale.is_finite() {
-        return Err(fail(format!("output grid spacing {} m", scene.grid.dx)));
+        return Err(fail(format!("output grid spacing {cell_m} m")));
     }
-    // Height from the domain's aspect, clamped to 1:5-8:1 (240-6090 pixels).
+    // Panel height from the domain's aspect, clamped to 1:5-8:1.
     let aspect = ((y1 - y0) / (x1 - x0)).clamp(0.2, 8.0);
-    let w = 1500u32;
-    let h = ((w as f64 / 2.0) * aspect + 90.0) as u32;
+    let cols = frames.len().min(2) as u32;
+    let rows = frames.len().div_ceil(2) as u32;
+    let w = 750 * cols;
+    let ph = (750.0 * aspect + 60.0) as u32;
+    let h = ph * rows + 40;
     {
         let root = BitMapBackend::new(&path, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
         let (top, bottom) = root.split_vertically(h - 40);
-        let halves = top.split_evenly((1, 2));
-        panel(&halves[0], scene, first, h_max, v_scale).map_err(fail)?;
-        panel(&halves[1], scene, last, h_max, v_scale).map_err(fail)?;
+        let cells = top.split_evenly((rows as usize, cols as usize));
+        for (area, snap) in cells.iter().zip(frames) {
+            panel(area, (domain, coastline), snap, h_max, v_scale).map_err(fail)?;
+        }
         let legend = format!(
-            "{}: ice thickness, colour white 0 m → blue {:.2} m → purple {:.2} m; arrows: velocity, the longest {:.2} m/s; grey: land (GSHHG)",
-            scene.name,
+            "{name}: ice thickness, colour white 0 m → blue {:.2} m → purple {:.2} m; arrows: velocity, the longest {:.2} m/s; grey: land (GSHHG)",
             h_max / 2.0,
             h_max,
             v_max

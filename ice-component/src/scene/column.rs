@@ -39,12 +39,14 @@ struct RawInitial {
 
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RawPhysics {
+pub(crate) struct RawPhysics {
     layers: Option<usize>,
     rho_ice: Option<f64>,
     c_ice: Option<f64>,
     latent_fusion: Option<f64>,
     latent_sublimation: Option<f64>,
+    /// Sublimation and deposition move mass (default true).
+    sublimation: Option<bool>,
     k_ice: Option<f64>,
     beta_brine: Option<f64>,
     k_min: Option<f64>,
@@ -331,7 +333,7 @@ fn physics_range(c: &Ctx<'_>, key: &str, v: f64) -> Result<f64, SceneError> {
     c.keyed_range(&PHYSICS_RANGES, "physics", key, v)
 }
 
-fn physics(c: &Ctx<'_>, r: RawPhysics) -> Result<ThermoParams, SceneError> {
+pub(crate) fn physics(c: &Ctx<'_>, r: RawPhysics) -> Result<ThermoParams, SceneError> {
     let mut p = ThermoParams::default();
     macro_rules! set {
         ($($f:ident),*) => { $( if let Some(v) = r.$f {
@@ -371,6 +373,9 @@ fn physics(c: &Ctx<'_>, r: RawPhysics) -> Result<ThermoParams, SceneError> {
     }
     if let Some(t) = r.base_temperature_k {
         p.base_temperature = physics_range(c, "base_temperature_k", t)? - KELVIN;
+    }
+    if let Some(b) = r.sublimation {
+        p.sublimation = b;
     }
     if let Some(t) = r.prescribed_surface_temperature_k {
         p.surface = SurfaceTemperature::Prescribed(

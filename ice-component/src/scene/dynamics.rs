@@ -36,13 +36,13 @@ struct RawScene {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RawDomain {
-    mask: PathBuf,
-    coastline: Option<PathBuf>,
-    lon_min: f64,
-    lon_max: f64,
-    lat_min: f64,
-    lat_max: f64,
+pub(crate) struct RawDomain {
+    pub(crate) mask: PathBuf,
+    pub(crate) coastline: Option<PathBuf>,
+    pub(crate) lon_min: f64,
+    pub(crate) lon_max: f64,
+    pub(crate) lat_min: f64,
+    pub(crate) lat_max: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -79,7 +79,7 @@ struct RawOutput {
 
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RawPhysics {
+pub(crate) struct RawPhysics {
     rho_ice: Option<f64>,
     rho_air: Option<f64>,
     c_air: Option<f64>,
@@ -169,78 +169,8 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
     let lat_max = c.range("domain.lat_max", d.lat_max, lat_min, 89.0, "degrees north")?;
     let params = physics(&c, raw.physics, 0.5 * (lat_min + lat_max))?;
 
-    // The box snapped outward to the mask's cell edges.
     let base = path.parent().unwrap_or(Path::new("."));
-    let mask_path = base.join(&d.mask);
-    let g = read_grid(&mask_path).map_err(|e| c.referenced("domain.mask", &d.mask, e))?;
-    let (west, south) = (g.lon0 - 0.5 * g.dlon, g.lat0 - 0.5 * g.dlat);
-    let i0 = ((lon_min - west) / g.dlon + 1e-6).floor();
-    let i1 = ((lon_max - west) / g.dlon - 1e-6).ceil();
-    let j0 = ((lat_min - south) / g.dlat + 1e-6).floor();
-    let j1 = ((lat_max - south) / g.dlat - 1e-6).ceil();
-    let (east, north) = (west + g.nx as f64 * g.dlon, south + g.ny as f64 * g.dlat);
-    let outside = |key: &str, v: f64| {
-        c.field(
-            key,
-            v,
-            &format!(
-                "the box must lie inside the mask {}: {west:.4}-{east:.4} E, {south:.4}-{north:.4} N, and be at least one cell wide",
-                mask_path.display(),
-            ),
-        )
-    };
-    if i0 < 0.0 {
-        return Err(outside("domain.lon_min", lon_min));
-    }
-    if i1 > g.nx as f64 || i1 <= i0 {
-        return Err(outside("domain.lon_max", lon_max));
-    }
-    if j0 < 0.0 {
-        return Err(outside("domain.lat_min", lat_min));
-    }
-    if j1 > g.ny as f64 || j1 <= j0 {
-        return Err(outside("domain.lat_max", lat_max));
-    }
-    let (i0, i1, j0, j1) = (i0 as usize, i1 as usize, j0 as usize, j1 as usize);
-    let bounds_deg = [
-        west + i0 as f64 * g.dlon,
-        west + i1 as f64 * g.dlon,
-        south + j0 as f64 * g.dlat,
-        south + j1 as f64 * g.dlat,
-    ];
-    let projection = LocalProjection {
-        lon0: 0.5 * (bounds_deg[0] + bounds_deg[1]),
-        lat0: 0.5 * (bounds_deg[2] + bounds_deg[3]),
-    };
-    let (x_west, y_south) = projection.forward(bounds_deg[0], bounds_deg[2]);
-    let (mnx, mny) = (i1 - i0, j1 - j0);
-    let mut land = Vec::with_capacity(mnx * mny);
-    for j in j0..j1 {
-        for i in i0..i1 {
-            let v = g.values[j * g.nx + i];
-            if v != 0.0 && v != 1.0 && v != 2.0 {
-                return Err(SceneError::Csv {
-                    path: mask_path.clone(),
-                    line: g.row_lines[j],
-                    message: format!(
-                        "column {} (cell i = {i}, j = {j}) holds {v}: a mask holds 1 (sea), 0 (land) or 2 (lake)",
-                        i + 1
-                    ),
-                });
-            }
-            land.push(v != 1.0); // lakes count as land for sea ice
-        }
-    }
-    let mask = LandMask {
-        x_west,
-        y_south,
-        dx: g.dlon * projection.m_per_deg_lon(),
-        dy: g.dlat * projection.m_per_deg_lat(),
-        nx: mnx,
-        ny: mny,
-        land,
-    };
-    let domain = Domain::of_mask(mask);
+    let Box2 { bounds_deg, projection, domain } = domain_box(&c, d, base, [lon_min, lon_max, lat_min, lat_max])?;
 
     // Ice.
     let ice = &raw.ice;
@@ -459,6 +389,101 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
     })
 }
 
+/// The longitude/latitude box of a scene snapped to its mask, its plane and its coasts.
+pub(crate) struct Box2 {
+    /// West, east, south, north, degrees (snapped outward to mask cell edges).
+    pub(crate) bounds_deg: [f64; 4],
+    /// The plane about the box centre.
+    pub(crate) projection: LocalProjection,
+    /// Coasts and open boundaries.
+    pub(crate) domain: Domain,
+}
+
+/// Reads the mask of `[domain]` and cuts the box `[lon_min, lon_max, lat_min, lat_max]` from it.
+pub(crate) fn domain_box(
+    c: &Ctx<'_>,
+    d: &RawDomain,
+    base: &Path,
+    [lon_min, lon_max, lat_min, lat_max]: [f64; 4],
+) -> Result<Box2, SceneError> {
+    // The box snapped outward to the mask's cell edges.
+    let mask_path = base.join(&d.mask);
+    let g = read_grid(&mask_path).map_err(|e| c.referenced("domain.mask", &d.mask, e))?;
+    let (west, south) = (g.lon0 - 0.5 * g.dlon, g.lat0 - 0.5 * g.dlat);
+    let i0 = ((lon_min - west) / g.dlon + 1e-6).floor();
+    let i1 = ((lon_max - west) / g.dlon - 1e-6).ceil();
+    let j0 = ((lat_min - south) / g.dlat + 1e-6).floor();
+    let j1 = ((lat_max - south) / g.dlat - 1e-6).ceil();
+    let (east, north) = (west + g.nx as f64 * g.dlon, south + g.ny as f64 * g.dlat);
+    let outside = |key: &str, v: f64| {
+        c.field(
+            key,
+            v,
+            &format!(
+                "the box must lie inside the mask {}: {west:.4}-{east:.4} E, {south:.4}-{north:.4} N, and be at least one cell wide",
+                mask_path.display(),
+            ),
+        )
+    };
+    if i0 < 0.0 {
+        return Err(outside("domain.lon_min", lon_min));
+    }
+    if i1 > g.nx as f64 || i1 <= i0 {
+        return Err(outside("domain.lon_max", lon_max));
+    }
+    if j0 < 0.0 {
+        return Err(outside("domain.lat_min", lat_min));
+    }
+    if j1 > g.ny as f64 || j1 <= j0 {
+        return Err(outside("domain.lat_max", lat_max));
+    }
+    let (i0, i1, j0, j1) = (i0 as usize, i1 as usize, j0 as usize, j1 as usize);
+    let bounds_deg = [
+        west + i0 as f64 * g.dlon,
+        west + i1 as f64 * g.dlon,
+        south + j0 as f64 * g.dlat,
+        south + j1 as f64 * g.dlat,
+    ];
+    let projection = LocalProjection {
+        lon0: 0.5 * (bounds_deg[0] + bounds_deg[1]),
+        lat0: 0.5 * (bounds_deg[2] + bounds_deg[3]),
+    };
+    let (x_west, y_south) = projection.forward(bounds_deg[0], bounds_deg[2]);
+    let (mnx, mny) = (i1 - i0, j1 - j0);
+    let mut land = Vec::with_capacity(mnx * mny);
+    for j in j0..j1 {
+        for i in i0..i1 {
+            let v = g.values[j * g.nx + i];
+            if v != 0.0 && v != 1.0 && v != 2.0 {
+                return Err(SceneError::Csv {
+                    path: mask_path.clone(),
+                    line: g.row_lines[j],
+                    message: format!(
+                        "column {} (cell i = {i}, j = {j}) holds {v}: a mask holds 1 (sea), 0 (land) or 2 (lake)",
+                        i + 1
+                    ),
+                });
+            }
+            land.push(v != 1.0); // lakes count as land for sea ice
+        }
+    }
+    let mask = LandMask {
+        x_west,
+        y_south,
+        dx: g.dlon * projection.m_per_deg_lon(),
+        dy: g.dlat * projection.m_per_deg_lat(),
+        nx: mnx,
+        ny: mny,
+        land,
+    };
+    let domain = Domain::of_mask(mask);
+    Ok(Box2 {
+        bounds_deg,
+        projection,
+        domain,
+    })
+}
+
 /// Allowed range and unit of each numeric `[physics]` key of a dynamics scene. Physically
 /// generous bounds: a value outside is a typo or a unit mistake.
 pub const PHYSICS_RANGES: [KeyRange; 22] = [
@@ -490,7 +515,7 @@ fn physics_range(c: &Ctx<'_>, key: &str, v: f64) -> Result<f64, SceneError> {
     c.keyed_range(&PHYSICS_RANGES, "physics", key, v)
 }
 
-fn physics(c: &Ctx<'_>, r: RawPhysics, lat_deg: f64) -> Result<DynParams, SceneError> {
+pub(crate) fn physics(c: &Ctx<'_>, r: RawPhysics, lat_deg: f64) -> Result<DynParams, SceneError> {
     let mut p = DynParams {
         coriolis: coriolis_at(lat_deg),
         ..DynParams::default()

@@ -6,6 +6,7 @@
 //! physics works in °C internally.
 
 pub mod column;
+pub mod coupled;
 pub mod dynamics;
 pub mod grid_file;
 pub mod time;
@@ -238,12 +239,12 @@ pub fn scene_kind(path: &std::path::Path) -> Result<String, SceneError> {
         .and_then(|s| s.get("kind"))
         .and_then(|k| k.as_str());
     match kind {
-        Some(k @ ("column" | "dynamics")) => Ok(k.to_owned()),
+        Some(k @ ("column" | "dynamics" | "coupled")) => Ok(k.to_owned()),
         Some(k) => Err(SceneError::Field {
             path: path.to_path_buf(),
             field: "scene.kind".to_owned(),
             value: k.to_owned(),
-            allowed: "must be \"column\" or \"dynamics\"".to_owned(),
+            allowed: "must be \"column\", \"dynamics\" or \"coupled\"".to_owned(),
         }),
         None => Err(SceneError::Field {
             path: path.to_path_buf(),

@@ -114,3 +114,41 @@ pub fn project(
     }
     g
 }
+
+/// Shepard-normalised SPH averages Σ (m_j/M_j) f_j W / Σ (m_j/M_j) W of per-particle values
+/// `f` on `grid`, `None` where that weight sum is below `min_cover` (no ice).
+pub fn project_values(
+    p: &Particles,
+    kernel: &dyn Kernel,
+    grid: Grid2,
+    min_cover: f64,
+    f: &[f64],
+) -> Vec<Option<f64>> {
+    let support = kernel.support();
+    let h_max = p.sml.iter().copied().fold(0.0, f64::max);
+    if p.is_empty() {
+        return vec![None; grid.nx * grid.ny];
+    }
+    let cells = CellList::build(&p.x, &p.y, support * h_max);
+    (0..grid.ny)
+        .into_par_iter()
+        .flat_map_iter(|j| {
+            let cells = &cells;
+            (0..grid.nx).map(move |i| {
+                let (gx, gy) = grid.node(i, j);
+                let (mut wsum, mut fsum) = (0.0, 0.0);
+                cells.for_each_near(gx, gy, |k| {
+                    let (dx, dy) = (gx - p.x[k], gy - p.y[k]);
+                    let r2 = dx * dx + dy * dy;
+                    let reach = support * p.sml[k];
+                    if r2 < reach * reach {
+                        let w = kernel.value_and_factor(r2, p.sml[k]).0 * p.mass[k] / p.dens[k];
+                        wsum += w;
+                        fsum += w * f[k];
+                    }
+                });
+                (wsum >= min_cover).then(|| fsum / wsum)
+            })
+        })
+        .collect()
+}

@@ -34,6 +34,12 @@ pub struct Particles {
     pub elastic: Vec<[f64; 3]>,
     /// Total stress of the last update (elastic + viscous, after the yield return), Pa.
     pub stress: Vec<[f64; 3]>,
+    /// Identity of each particle: unique within the set, ascending in index order (new
+    /// particles are appended with the next identity; removals keep the order), so data held
+    /// beside the set (e.g. each particle's column) can follow removals.
+    pub id: Vec<u64>,
+    /// The identity the next particle gets.
+    pub next_id: u64,
 }
 
 /// Gridded initial ice: thickness (m) and concentration at a point, `None` where there is none.
@@ -67,6 +73,8 @@ impl Particles {
         self.dens0.push(0.0);
         self.elastic.push([0.0; 3]);
         self.stress.push([0.0; 3]);
+        self.id.push(self.next_id);
+        self.next_id += 1;
     }
 
     /// Seeds particles on a square lattice of `spacing` metres, nodes (x0 + i·spacing,
@@ -132,6 +140,7 @@ impl Particles {
         squeeze(&mut self.dens0, keep);
         squeeze(&mut self.elastic, keep);
         squeeze(&mut self.stress, keep);
+        squeeze(&mut self.id, keep);
         before - self.len()
     }
 

@@ -150,10 +150,17 @@ pub struct StepReport {
     pub dh_top: f64,
     /// Thickness change at the base, m (> 0 growth, < 0 melt).
     pub dh_bottom: f64,
+    /// Thickness change at the top from sublimation (< 0) or deposition (> 0), m
+    /// (Q_e dt/(ρ_i L_sub); zero when [`ThermoParams::sublimation`] is off).
+    pub dh_sublimation: f64,
+    /// Enthalpy the sublimated or deposited ice brought into the column, J/m²: that of the ice
+    /// deposited, or minus that of the ice sublimated (> 0, as ice enthalpy is negative).
+    pub sublimation_enthalpy: f64,
     /// Heat passed to the ocean because the ice melted out, W/m² averaged over the step.
     pub to_ocean: f64,
-    /// Energy residual, W/m² averaged over the step: Δ(enthalpy)/dt − (net surface flux +
-    /// internally absorbed shortwave + ocean flux − heat passed on to the ocean).
+    /// Energy residual, W/m² averaged over the step: (Δ(enthalpy) − enthalpy of the ice
+    /// sublimated or deposited)/dt − (net surface flux + internally absorbed shortwave + ocean
+    /// flux − heat passed on to the ocean).
     pub energy_residual: f64,
     /// Conduction iterations.
     pub iterations: usize,
@@ -402,11 +409,16 @@ pub fn step(
     fl.latent = latent(p, f.wind, f.q_air, col.t_surface);
 
     let s_now = s_of(col.t.len());
+    let sublimated = if p.sublimation {
+        fl.latent * dt / (p.rho_ice * p.latent_sublimation)
+    } else {
+        0.0
+    };
     let to_ocean = grow_and_melt(
         p,
         col,
         (&s_now[..], &s_layers[..]),
-        melt_top_energy,
+        (melt_top_energy, sublimated),
         base_net,
         q_new,
         &mut rep,
@@ -414,8 +426,8 @@ pub fn step(
     rep.to_ocean = to_ocean / dt;
     rep.open_water = col.h <= OPEN_WATER;
     let e_after = col.enthalpy_with(p, &s_of(col.t.len()));
-    rep.energy_residual =
-        (e_after - e_before) / dt - (net_surface + fl.sw_absorbed_internal + q_w - rep.to_ocean);
+    rep.energy_residual = (e_after - e_before - rep.sublimation_enthalpy) / dt
+        - (net_surface + fl.sw_absorbed_internal + q_w - rep.to_ocean);
     rep.fluxes = fl;
     if !col.h.is_finite() || !col.t_surface.is_finite() || col.t.iter().any(|t| !t.is_finite()) {
         return Err(ThermoError::NonFinite {
@@ -459,7 +471,27 @@ fn melt_end(
     (melted, 0.0)
 }
 
-/// Applies surface melt (`melt_top` J/m²), basal growth (`base_net` > 0, J/m²) or basal melt
+/// Removes `thickness` m of ice from the top slabs; returns the thickness removed and its
+/// enthalpy, J/m².
+fn remove_top(slabs: &mut Vec<(f64, f64)>, mut thickness: f64) -> (f64, f64) {
+    let (mut removed, mut enthalpy) = (0.0, 0.0);
+    while thickness > 0.0 && !slabs.is_empty() {
+        let slab = &mut slabs[0];
+        let take = slab.0.min(thickness);
+        removed += take;
+        enthalpy += take * slab.1;
+        thickness -= take;
+        if take >= slab.0 {
+            slabs.remove(0);
+        } else {
+            slab.0 -= take;
+        }
+    }
+    (removed, enthalpy)
+}
+
+/// Applies surface melt (`top.0` J/m²), sublimation or deposition (`top.1` m of ice, < 0
+/// removes), basal growth (`base_net` > 0, J/m²) or basal melt
 /// (`base_net` < 0), remaps the layers to equal thickness conserving enthalpy, changes regime
 /// when the thickness crosses `min_layered_thickness`. Returns heat left over when the ice
 /// melted out (J/m²), which goes to the ocean.
@@ -469,7 +501,7 @@ fn grow_and_melt(
     p: &ThermoParams,
     col: &mut Column,
     salinity: (&[f64], &[f64]),
-    melt_top: f64,
+    (melt_top, sublimated): (f64, f64),
     base_net: f64,
     q_new: f64,
     rep: &mut StepReport,
@@ -500,6 +532,25 @@ fn grow_and_melt(
     // Surface melt from the top.
     let (melted_top, mut leftover) = melt_end(&mut slabs, melt_top, true, &melt_cost);
     rep.dh_top = -melted_top;
+    // Sublimation takes the top ice with its enthalpy; deposition adds ice at the surface
+    // temperature (with the salinity of the top layer, which the remap keeps).
+    if sublimated < 0.0 {
+        let (removed, e) = remove_top(&mut slabs, -sublimated);
+        rep.dh_sublimation = -removed;
+        rep.sublimation_enthalpy = -e;
+    } else if sublimated > 0.0 && !slabs.is_empty() {
+        let s_top = salinity.1.first().copied().unwrap_or_else(|| p.basal_salinity());
+        let t = col.t_surface.min(warmest(p, s_top));
+        // The zero-layer model's ice has the enthalpy of new ice by definition.
+        let e = if col.t.is_empty() {
+            -q_new
+        } else {
+            enthalpy(p, t, s_top)
+        };
+        slabs.insert(0, (sublimated, e));
+        rep.dh_sublimation = sublimated;
+        rep.sublimation_enthalpy = sublimated * e;
+    }
     let mut dh_bottom = 0.0;
     if base_net >= 0.0 {
         if !slabs.is_empty() {
@@ -587,4 +638,26 @@ fn grow_and_melt(
         .map(|(&t, &s)| enthalpy(p, t, s) * dz)
         .sum();
     leftover + (total_e - e_new).max(0.0)
+}
+
+/// Merges new ice into a column (CICE's add_new_ice, one category): the column stands for ice
+/// of thickness `col.h` over some area; `ratio` = V_new / (its volume) of new ice at the
+/// enthalpy of new basal ice joins it, and the merged ice has thickness `h_after`. Each
+/// layer's enthalpy per volume becomes the volume-weighted mean of the old layer and the new
+/// ice (so the total enthalpy is conserved exactly); the layer temperatures follow.
+pub fn add_new_ice(p: &ThermoParams, col: &mut Column, ratio: f64, h_after: f64) {
+    if col.h <= OPEN_WATER {
+        // Open water becomes new ice at the base temperature.
+        *col = Column::linear(p, h_after, p.base_temperature);
+        return;
+    }
+    if !col.t.is_empty() {
+        let e_new = -new_ice_energy(p);
+        let s = p.layer_salinity(col.t.len());
+        for (t, &s) in col.t.iter_mut().zip(&s) {
+            let e = (enthalpy(p, *t, s) + ratio * e_new) / (1.0 + ratio);
+            *t = temperature(p, e, s);
+        }
+    }
+    col.h = h_after;
 }

@@ -129,6 +129,9 @@ pub struct ThermoParams {
     pub max_iterations: usize,
     /// Convergence tolerance of the conduction iteration on the surface flux, W/m².
     pub flux_tolerance: f64,
+    /// The latent heat flux at the ice surface moves mass (PHYSICS.md §3.5, as CICE/Icepack):
+    /// sublimation removes Q_e dt/(ρ_i L_sub) of ice from the top, deposition adds it (true).
+    pub sublimation: bool,
 }
 
 impl Default for ThermoParams {
@@ -168,6 +171,7 @@ impl Default for ThermoParams {
             min_layered_thickness: 0.01,
             max_iterations: 100,
             flux_tolerance: 1e-3,
+            sublimation: true,
         }
     }
 }

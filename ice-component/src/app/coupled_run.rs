@@ -1,0 +1,561 @@
+//! The coupled run of a scene: `seaice run [SCENE]` (the launcher) and the ice role
+//! `seaice ice --scene SCENE` (the model, its outputs, the progress bar and the closing
+//! breakdown). The forcing roles are in [`super::forcing_roles`].
+//!
+//! Roles: the launcher starts one OS process per role the scene needs — the ice always, the
+//! ocean and the atmosphere when the scene's physics asks them for fields
+//! ([`crate::coupling::peers`]) — supervises them ([`super::supervise`]) and returns when all
+//! have finished; the first failure stops the others. With `--transport in-process` the roles
+//! run as threads of one process on the in-process bus.
+
+use std::ffi::OsString;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use interfaces::{Backend, ComponentName};
+
+use super::coupled::BusChoice;
+use super::outdir::{Manifest, RunOutput};
+use super::scene_run::{OutChoice, finish, mark_failed};
+use super::supervise::{Supervised, watch};
+use crate::coupling::coupled_loop::{CoupledSummary, Observer, run_coupled_ice};
+use crate::coupling::peers::{Role, needs};
+use crate::driver::column::Record;
+use crate::model::{Forcing, IceModel, IntervalReport};
+use crate::output::coupled::{CoupledSnapshot, snapshot, write_fig2, write_grids, write_particles};
+use crate::scene::coupled::{CoupledScene, load_coupled_scene};
+use crate::scene::time::format_utc;
+use crate::thermo::radiation::KELVIN;
+
+/// The embedded default scene: Liaodong Bay, 48 h from 2000-01-24 08:40 Beijing time.
+pub const DEFAULT_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/liaodong-bay.toml");
+
+// Fails the build if the default scene is missing.
+const _: &str = include_str!("../../../scenes/liaodong-bay.toml");
+
+/// The default scene's path.
+pub fn default_scene() -> PathBuf {
+    PathBuf::from(DEFAULT_SCENE)
+}
+
+/// Loads a coupled scene, cut to its first `steps` coupling steps if given.
+pub fn load(path: &Path, steps: Option<u64>) -> Result<CoupledScene> {
+    let mut scene = load_coupled_scene(path)?;
+    if let Some(n) = steps {
+        let max = scene.steps();
+        if n > max {
+            bail!(
+                "--steps {n}: the scene {} runs {max} coupling steps of {} s; give at most {max}",
+                path.display(),
+                scene.coupling_interval_s
+            );
+        }
+        scene.duration_s = n as f64 * scene.coupling_interval_s;
+    }
+    Ok(scene)
+}
+
+/// A fresh default output folder: `out/<scene stem>-<UTC wall time>`.
+fn fresh_out(scene: &Path) -> PathBuf {
+    let stem = scene
+        .file_stem()
+        .map_or_else(|| "run".to_owned(), |s| s.to_string_lossy().into_owned());
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64());
+    let stamp: String = format_utc(now.floor())
+        .chars()
+        .filter(|c| c.is_ascii_digit() || *c == 'T')
+        .collect();
+    PathBuf::from("out").join(format!("{stem}-{stamp}"))
+}
+
+fn free_port() -> Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port())
+}
+
+/// `seaice run [SCENE]` for a coupled scene (or the default): every role it needs as its own
+/// process (or thread, in-process), supervised.
+pub fn launch(path: &Path, bus: &BusChoice, out: &OutChoice, steps: Option<u64>) -> Result<()> {
+    let scene = load(path, steps)?;
+    let peers = needs(&scene.settings);
+    let out_dir = out.dir.clone().unwrap_or_else(|| fresh_out(path));
+    eprintln!(
+        "seaice run: {} — run id {}, transport {}, {} coupling steps of {} s, roles: ice{}; outputs in {}",
+        scene.name,
+        bus.run,
+        bus.transport.as_str(),
+        scene.steps(),
+        scene.coupling_interval_s,
+        peers
+            .iter()
+            .map(|p| format!(", {}", p.role.subcommand()))
+            .collect::<String>(),
+        out_dir.display()
+    );
+    let scene_arg = std::fs::canonicalize(path)
+        .with_context(|| format!("locating the scene {}", path.display()))?;
+    if bus.transport == Backend::InProcess {
+        return launch_threads(&scene_arg, bus, &out_dir, out.force, steps, &peers);
+    }
+    let exe = std::env::current_exe().context("locating the seaice executable")?;
+    let common = |role: &str| -> Vec<OsString> {
+        let mut v: Vec<OsString> = [
+            role,
+            "--scene",
+            &scene_arg.to_string_lossy(),
+            "--transport",
+            bus.transport.as_str(),
+            "--run-id",
+            bus.run.as_str(),
+            "--timeout",
+            &bus.timeout.as_secs_f64().to_string(),
+        ]
+        .iter()
+        .map(OsString::from)
+        .collect();
+        if let Some(n) = steps {
+            v.extend(["--steps".into(), n.to_string().into()]);
+        }
+        v
+    };
+    let mut ice_args = common("ice");
+    ice_args.extend([OsString::from("--out"), out_dir.clone().into_os_string()]);
+    if out.force {
+        ice_args.push("--force".into());
+    }
+    let mut peer_args: Vec<(Role, Vec<OsString>)> = peers
+        .iter()
+        .map(|p| (p.role, common(p.role.subcommand())))
+        .collect();
+    if bus.transport == Backend::Zenoh {
+        // The ice listens (on --listen if given, else a free loopback port); the peers connect.
+        let hub = match bus.listen.first() {
+            Some(e) => e.clone(),
+            None => format!("tcp/127.0.0.1:{}", free_port()?),
+        };
+        ice_args.extend(["--listen".into(), OsString::from(&hub)]);
+        for (_, a) in &mut peer_args {
+            a.extend(["--connect".into(), OsString::from(&hub)]);
+        }
+    }
+    let t0 = Instant::now();
+    let mut procs = vec![Supervised::spawn("ice", &exe, &ice_args)?];
+    for (role, args) in &peer_args {
+        procs.push(Supervised::spawn(role.subcommand(), &exe, args)?);
+    }
+    eprintln!(
+        "seaice run: started {}",
+        procs
+            .iter()
+            .map(|p| format!("{} (pid {})", p.name, p.pid()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let limit = bus.timeout * 2 + bus.timeout.saturating_mul(scene.steps().min(u32::MAX as u64) as u32);
+    watch(&mut procs, limit)?;
+    eprintln!("seaice run: finished in {:.2} s", t0.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// The roles as threads of this process on the in-process bus.
+fn launch_threads(
+    scene: &Path,
+    bus: &BusChoice,
+    out: &Path,
+    force: bool,
+    steps: Option<u64>,
+    peers: &[crate::coupling::peers::PeerNeed],
+) -> Result<()> {
+    interfaces::signals::install();
+    let t0 = Instant::now();
+    let handles: Vec<_> = peers
+        .iter()
+        .map(|p| {
+            let (role, scene, bus) = (p.role, scene.to_path_buf(), bus.clone());
+            std::thread::Builder::new()
+                .name(role.subcommand().into())
+                .spawn(move || super::forcing_roles::run_role(role, &scene, &bus, steps))
+                .context("starting a role thread")
+        })
+        .collect::<Result<_>>()?;
+    let ice = run_ice_role(
+        scene,
+        bus,
+        &OutChoice {
+            dir: Some(out.to_path_buf()),
+            force,
+        },
+        steps,
+    );
+    let mut first_err = ice.err();
+    for (h, p) in handles.into_iter().zip(peers) {
+        match h.join() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => {
+                first_err.get_or_insert(e.context(format!("the {}", p.role.subcommand())));
+            }
+            Err(_) => {
+                first_err.get_or_insert(anyhow::anyhow!("the {} thread panicked", p.role.subcommand()));
+            }
+        }
+    }
+    match first_err {
+        Some(e) => Err(e),
+        None => {
+            eprintln!("seaice run: finished in {:.2} s", t0.elapsed().as_secs_f64());
+            Ok(())
+        }
+    }
+}
+
+/// Builds the model of a scene.
+pub fn build_model(scene: &CoupledScene) -> Result<IceModel> {
+    Ok(IceModel::new(
+        scene.settings.clone(),
+        scene.thermo.clone(),
+        scene.dyn_params.clone(),
+        scene.domain.clone(),
+        scene.projection,
+        scene.particles.clone(),
+        scene.t_surface0_c,
+        scene.nodes.clone(),
+    )?)
+}
+
+/// What the ice role collects while it runs.
+struct Outputs<'a> {
+    scene: &'a CoupledScene,
+    snaps: Vec<CoupledSnapshot>,
+    station: Vec<Record>,
+    bar: indicatif::ProgressBar,
+    wall: Instant,
+    reached_s: f64,
+    worst_energy: f64,
+    worst_mass: f64,
+    substeps: usize,
+    new_particles: usize,
+    particles: usize,
+}
+
+impl Outputs<'_> {
+    /// The station's record: the column of the particle nearest the station.
+    fn station_record(&self, model: &IceModel, t: f64) -> Option<Record> {
+        let st = self.scene.station.as_ref()?;
+        let (x, y) = self.scene.projection.forward(st.lon_deg, st.lat_deg);
+        let k = model.nearest(x, y)?;
+        let col = &model.columns[k];
+        let d = &model.diag[k];
+        let mut fluxes = d.fluxes.clone();
+        if d.seconds > 0.0 {
+            let w = 1.0 / d.seconds;
+            for f in [
+                &mut fluxes.sw_down,
+                &mut fluxes.sw_absorbed_surface,
+                &mut fluxes.sw_absorbed_internal,
+                &mut fluxes.sw_transmitted,
+                &mut fluxes.albedo,
+                &mut fluxes.lw_down,
+                &mut fluxes.lw_up,
+                &mut fluxes.sensible,
+                &mut fluxes.latent,
+                &mut fluxes.net_surface,
+                &mut fluxes.cond_top,
+                &mut fluxes.cond_base,
+                &mut fluxes.ocean,
+            ] {
+                *f *= w;
+            }
+        }
+        Some(Record {
+            time_s: t,
+            h: col.h,
+            t_surface_c: col.t_surface,
+            t_layers_c: col.t.clone(),
+            fluxes,
+            dh_top: d.dh_top,
+            dh_bottom: d.dh_bottom,
+            max_residual: d.max_residual,
+        })
+    }
+}
+
+impl Observer for Outputs<'_> {
+    fn start(&mut self, model: &IceModel, t0: f64) -> Result<(), String> {
+        self.snaps
+            .push(snapshot(self.scene, model, t0, 0.0, self.scene.write_particles));
+        if let Some(r) = self.station_record(model, t0) {
+            self.station.push(r);
+        }
+        self.reached_s = t0;
+        self.particles = model.particles.len();
+        Ok(())
+    }
+
+    fn interval(
+        &mut self,
+        model: &IceModel,
+        report: &IntervalReport,
+        k: u64,
+        t1: f64,
+        _forcing: &Forcing,
+    ) -> Result<(), String> {
+        let s = self.scene;
+        self.reached_s = t1;
+        self.worst_energy = self.worst_energy.max(report.max_energy_residual);
+        self.worst_mass = self.worst_mass.max(report.mass_residual.abs());
+        self.substeps += report.substeps;
+        self.new_particles += report.new_particles;
+        self.particles = report.particles;
+        let since = t1 - s.start_s;
+        let per = (s.output_interval_s / s.coupling_interval_s).round() as u64;
+        if (k + 1) % per == 0 || k + 1 == s.steps() {
+            self.snaps
+                .push(snapshot(s, model, t1, s.coupling_interval_s, s.write_particles));
+        }
+        if let Some(r) = self.station_record(model, t1) {
+            self.station.push(r);
+        }
+        let rate = since / 3600.0 / self.wall.elapsed().as_secs_f64().max(1e-9);
+        self.bar.set_position(k + 1);
+        self.bar
+            .set_message(format!("{} · {rate:.1} model h/s · {} particles", format_utc(t1), report.particles));
+        Ok(())
+    }
+}
+
+/// Writes every output of the run so far into the staging folder; returns the files.
+fn write_outputs(out: &RunOutput, o: &Outputs<'_>, model: &IceModel) -> Result<Vec<PathBuf>> {
+    let scene = o.scene;
+    let mut staged = Vec::new();
+    let nc = out.staged("ice.nc");
+    write_grids(&nc, scene, &o.snaps)?;
+    staged.push(nc);
+    if scene.write_particles {
+        let p = out.staged("particles.nc");
+        write_particles(&p, scene, &o.snaps)?;
+        staged.push(p);
+    }
+    // Fig. 2: thickness and velocity at 0, 12, 24, 36 and 48 h (those reached).
+    let picks: Vec<&CoupledSnapshot> = [0.0, 12.0, 24.0, 36.0, 48.0]
+        .iter()
+        .filter_map(|h| {
+            o.snaps
+                .iter()
+                .find(|s| (s.snap.time_s - scene.start_s - h * 3600.0).abs() < 1.0)
+        })
+        .collect();
+    if !picks.is_empty() {
+        staged.push(write_fig2(&out.staged("fig2-thickness-velocity.png"), scene, &picks)?);
+    }
+    if let Some(st) = &scene.station
+        && o.station.len() >= 2
+    {
+        let stem = st.name.to_lowercase().replace(|c: char| !c.is_ascii_alphanumeric(), "");
+        let csv = out.staged(&format!("station-{stem}.csv"));
+        {
+            let f = std::fs::File::create(&csv).with_context(|| format!("creating {}", csv.display()))?;
+            let mut w = std::io::BufWriter::new(f);
+            crate::output::csv::write_column_csv(&mut w, &o.station, scene.thermo.layers)
+                .and_then(|()| w.flush())
+                .with_context(|| format!("writing {}", csv.display()))?;
+        }
+        staged.push(csv);
+        let column_scene = crate::scene::column::ColumnScene {
+            name: format!("{} — station {}", scene.name, st.name),
+            description: format!(
+                "column of the particle nearest {} ({:.4} E, {:.4} N) at each time",
+                st.name, st.lon_deg, st.lat_deg
+            ),
+            start_s: scene.start_s,
+            duration_s: scene.duration_s,
+            dt_s: scene.settings.thermo_dt_s,
+            output_interval_s: scene.coupling_interval_s,
+            lon_deg: st.lon_deg,
+            lat_deg: st.lat_deg,
+            h0: o.station[0].h,
+            t_surface0_c: o.station[0].t_surface_c,
+            params: scene.thermo.clone(),
+            forcing: crate::scene::column::ColumnForcingSeries::Constant(
+                crate::scene::column::Weather {
+                    wind: 0.0,
+                    t_air_c: 0.0,
+                    q_air: 0.0,
+                    cloud: 0.0,
+                    sw_down: None,
+                    lw_down: None,
+                    q_ocean: None,
+                },
+            ),
+        };
+        let nc = out.staged(&format!("station-{stem}.nc"));
+        crate::output::netcdf::write_column_netcdf(&nc, &column_scene, &o.station)?;
+        staged.push(nc);
+        let dir = out.staging().join(format!("station-{stem}"));
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        for f in crate::output::figures::write_column_figures(&dir, &o.station, scene.thermo.emissivity_ice)? {
+            // Flatten into the folder: station-<name>-fig3-….png
+            let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let to = out.staged(&format!("station-{stem}-{name}"));
+            std::fs::rename(&f, &to).with_context(|| format!("moving {}", f.display()))?;
+            staged.push(to);
+        }
+        let _ = std::fs::remove_dir(&dir);
+    }
+    let budget = out.staged("budget.json");
+    std::fs::write(&budget, budget_json(o, model) + "\n").with_context(|| format!("writing {}", budget.display()))?;
+    staged.push(budget);
+    Ok(staged)
+}
+
+/// The budgets and counts of the run as JSON (every number SI; masses kg).
+fn budget_json(o: &Outputs<'_>, model: &IceModel) -> String {
+    let b = &model.budget;
+    let pool = model.nodes.pooled() * model.thermo.rho_ice;
+    let v = serde_json::json!({
+        "units": "kg; energy residual W/m2",
+        "model_time_reached_utc": format_utc(o.reached_s),
+        "initial_mass": b.initial,
+        "mass": model.particles.total_mass(),
+        "frazil_pool": pool,
+        "basal_growth_net": b.basal,
+        "surface_melt": b.surface_melt,
+        "sublimation_net": b.sublimation,
+        "new_ice": b.new_ice,
+        "outflow": b.outflow,
+        "mass_residual_relative": b.residual(model.particles.total_mass(), pool),
+        "largest_interval_mass_residual_relative": o.worst_mass,
+        "largest_column_energy_residual_w_m2": o.worst_energy,
+        "particles": model.particles.len(),
+        "particles_formed_from_frazil": o.new_particles,
+        "dynamics_substeps": o.substeps,
+    });
+    serde_json::to_string_pretty(&v).unwrap_or_default()
+}
+
+fn secs(d: Duration) -> f64 {
+    d.as_secs_f64()
+}
+
+/// Prints the time breakdown and the budgets.
+fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_s: f64) {
+    let t = &s.times;
+    let m = &model.times;
+    let coupling = secs(t.send) + secs(t.receive);
+    let pct = |x: f64| 100.0 * x / wall.max(1e-9);
+    let rows = [
+        ("dynamics (SPH)", secs(m.dynamics)),
+        ("thermodynamics (columns)", secs(m.thermodynamics)),
+        ("new ice", secs(m.new_ice)),
+        ("regridding", secs(t.regrid)),
+        ("coupling: send (encode + transport)", secs(t.send)),
+        ("coupling: receive (wait + transport + decode)", secs(t.receive)),
+        ("output (snapshots, files)", secs(t.output) + out_s),
+    ];
+    println!(
+        "ice: {} coupling steps with {} in {wall:.2} s wall ({:.1} model h per wall s)",
+        s.steps,
+        s.peers.join(" and "),
+        s.steps as f64 * o.scene.coupling_interval_s / 3600.0 / wall.max(1e-9)
+    );
+    println!("time breakdown:");
+    for (name, v) in rows {
+        println!("  {name:<46} {v:8.3} s  {:5.1} %", pct(v));
+    }
+    let accounted: f64 = rows.iter().map(|r| r.1).sum();
+    println!("  {:<46} {:8.3} s  {:5.1} %", "other (start-up, handshakes)", (wall - accounted).max(0.0), pct((wall - accounted).max(0.0)));
+    println!(
+        "  coupling in all: {coupling:.3} s = {:.2} % of the wall time; {:.1} MB in, {:.1} MB out",
+        pct(coupling),
+        t.bytes_in as f64 / 1e6,
+        t.bytes_out as f64 / 1e6
+    );
+    let b = &model.budget;
+    let pool = model.nodes.pooled() * model.thermo.rho_ice;
+    println!(
+        "mass budget (kg): initial {:.6e} → ice {:.6e} + frazil pool {:.3e}; basal growth {:+.4e}, new ice {:+.4e}, surface melt {:.4e}, sublimation {:+.4e}, outflow {:.4e}; residual {:.1e} (relative; largest after any interval {:.1e}, bar 1e-10)",
+        b.initial,
+        model.particles.total_mass(),
+        pool,
+        b.basal,
+        b.new_ice,
+        b.surface_melt,
+        b.sublimation,
+        b.outflow,
+        b.residual(model.particles.total_mass(), pool),
+        o.worst_mass
+    );
+    println!(
+        "energy: largest column energy residual of any step {:.1e} W/m² (bar 1e-3); {} particles at the end, {} formed from frazil",
+        o.worst_energy,
+        model.particles.len(),
+        o.new_particles
+    );
+    if let (Some(st), Some(a), Some(z)) = (&o.scene.station, o.station.first(), o.station.last()) {
+        println!(
+            "station {}: thickness {:.4} m → {:.4} m, surface {:.2} K at the end",
+            st.name,
+            a.h,
+            z.h,
+            z.t_surface_c + KELVIN
+        );
+    }
+}
+
+/// `seaice ice --scene SCENE`: the ice of a coupled scene, its outputs in `out`.
+pub fn run_ice_role(path: &Path, bus: &BusChoice, out: &OutChoice, steps: Option<u64>) -> Result<()> {
+    let scene = load(path, steps)?;
+    let mut model = build_model(&scene)?;
+    let dir = out.dir.clone().unwrap_or_else(|| fresh_out(path));
+    let mut output = RunOutput::create(
+        &dir,
+        out.force,
+        Manifest::start(path, &scene.name, "coupled", scene.start_s, scene.start_s + scene.duration_s),
+    )?;
+    interfaces::signals::install();
+    let mut t = bus.open(ComponentName::ice())?;
+    let bar = indicatif::ProgressBar::new(scene.steps());
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} h · ETA {eta} · {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let wall = Instant::now();
+    let mut obs = Outputs {
+        scene: &scene,
+        snaps: Vec::new(),
+        station: Vec::new(),
+        bar,
+        wall,
+        reached_s: scene.start_s,
+        worst_energy: 0.0,
+        worst_mass: 0.0,
+        substeps: 0,
+        new_particles: 0,
+        particles: 0,
+    };
+    let result = run_coupled_ice(t.as_mut(), &scene, &mut model, &mut obs, bus.timeout);
+    obs.bar.finish_and_clear();
+    drop(t);
+    let clock = Instant::now();
+    let staged = match write_outputs(&output, &obs, &model) {
+        Ok(s) => s,
+        Err(e) => return Err(mark_failed(output, scene.start_s, e)),
+    };
+    let written = output.commit(&staged)?;
+    let out_s = clock.elapsed().as_secs_f64();
+    let wall_s = wall.elapsed().as_secs_f64();
+    let reason = match &result {
+        Ok(s) => {
+            report(&obs, &model, s, wall_s, out_s);
+            None
+        }
+        Err(e) => Some(e.to_string()),
+    };
+    finish(output, obs.reached_s, reason, &written)
+}

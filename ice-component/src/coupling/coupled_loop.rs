@@ -1,0 +1,693 @@
+//! The ice's coupling loop with every peer its scene needs ([`super::peers`]), lagged and
+//! sequential:
+//!
+//! 1. read each peer's handshake and check it: it provides every field the ice asks of it with
+//!    the catalogue's unit, announces a grid the ice can use, and runs the scene's schedule
+//!    (coupling interval, start; its end not before the scene's); then announce the ice's own
+//!    handshake (what it provides to each peer, exactly the fields it needs, its output grid,
+//!    the scene's schedule);
+//! 2. for every step k: receive each peer's fields of t_k (in [`Role::ALL`] order), check them
+//!    (step, model time, the peer's grid), regrid them onto the plane, advance the model
+//!    t_k → t_k+1, project the feedback onto each peer's grid and publish it;
+//! 3. after the last step each peer sends `Finish`; the ice answers with its own and waits for
+//!    them to leave.
+//!
+//! Any error is sent to the peers as `Abort { reason }` first (unless the peer that failed
+//! aborted itself or is gone). Nothing here writes files: an [`Observer`] is told about every
+//! interval and decides what to write.
+
+use std::time::{Duration, Instant};
+
+use interfaces::protocol::{ProtocolError, Schedule, check_step_message};
+use interfaces::transport::{
+    ABORT_LINGER, publish_abort, receive_first_from, receive_from, wait_for_subscribers_of,
+    wait_until_gone,
+};
+use interfaces::{
+    Body, ComponentName, Control, Field, FieldSet, FieldSpec, Grid, Handshake, Message,
+    PeerState, Publisher, Stream, Subscriber, Topic, Transport, TransportError, catalogue,
+};
+
+use super::peers::{PeerNeed, Role, needs};
+use super::regrid::{Deposit, PeerGrid, RegridError};
+use crate::dynamics::forcing::DynForcing;
+use crate::model::{Forcing, IceModel, IntervalReport, ModelError};
+use crate::scene::coupled::CoupledScene;
+use crate::thermo::radiation::KELVIN;
+
+/// Why the coupled run stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum CoupledError {
+    /// The bus failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// A peer does not provide a field the ice needs.
+    #[error("the {peer}'s handshake does not provide {field:?}, which the ice needs")]
+    MissingField {
+        /// Peer.
+        peer: ComponentName,
+        /// Field.
+        field: String,
+    },
+    /// A peer's field has another unit than the catalogue's.
+    #[error("the {peer} provides {field:?} in {unit:?}; the contract's unit is {expected:?}")]
+    Unit {
+        /// Peer.
+        peer: ComponentName,
+        /// Field.
+        field: String,
+        /// Its unit.
+        unit: String,
+        /// The catalogue's.
+        expected: &'static str,
+    },
+    /// A peer's handshake announces no grid.
+    #[error("the {0}'s handshake announces no grid for its fields")]
+    NoGrid(ComponentName),
+    /// A peer's grid cannot be used.
+    #[error("the {peer}'s grid: {source}")]
+    Grid {
+        /// Peer.
+        peer: ComponentName,
+        /// Why.
+        source: RegridError,
+    },
+    /// A peer runs another schedule.
+    #[error("the {peer}'s handshake gives {what} = {found}; the scene needs {expected}")]
+    Schedule {
+        /// Peer.
+        peer: ComponentName,
+        /// Which term.
+        what: &'static str,
+        /// The peer's.
+        found: f64,
+        /// The scene's.
+        expected: f64,
+    },
+    /// A peer aborted.
+    #[error("the {peer} aborted the run: {reason}")]
+    Aborted {
+        /// Peer.
+        peer: ComponentName,
+        /// Its reason.
+        reason: String,
+    },
+    /// A peer died.
+    #[error("the {peer} process is gone (waiting for {waiting_for})")]
+    PeerGone {
+        /// Peer.
+        peer: ComponentName,
+        /// What the ice waited for.
+        waiting_for: String,
+    },
+    /// A message could not be decoded or is invalid.
+    #[error("the ice rejected the {peer}'s message (waiting for {waiting_for}): {source}")]
+    Rejected {
+        /// Peer.
+        peer: ComponentName,
+        /// What the ice waited for.
+        waiting_for: String,
+        /// Why.
+        source: Box<TransportError>,
+    },
+    /// A valid message that is not the one expected now.
+    #[error("the ice rejected the {peer}'s forcing: {source}")]
+    Protocol {
+        /// Peer.
+        peer: ComponentName,
+        /// Why.
+        source: ProtocolError,
+    },
+    /// A peer finished before the scene's end.
+    #[error("the {peer} finished at step {step}; the scene runs {steps} steps")]
+    EarlyFinish {
+        /// Peer.
+        peer: ComponentName,
+        /// Its step.
+        step: u64,
+        /// The scene's.
+        steps: u64,
+    },
+    /// The model failed.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The observer (outputs) failed.
+    #[error("output: {0}")]
+    Output(String),
+}
+
+impl CoupledError {
+    /// The peer that stopped the run itself (aborted or died): it is not told.
+    fn culprit(&self) -> Option<&ComponentName> {
+        match self {
+            CoupledError::Aborted { peer, .. } | CoupledError::PeerGone { peer, .. } => Some(peer),
+            _ => None,
+        }
+    }
+
+    fn waiting(e: TransportError, peer: &ComponentName, waiting_for: String) -> Self {
+        match e {
+            TransportError::PeerGone { .. } => CoupledError::PeerGone {
+                peer: peer.clone(),
+                waiting_for,
+            },
+            e @ TransportError::Decode { .. } => CoupledError::Rejected {
+                peer: peer.clone(),
+                waiting_for,
+                source: Box::new(e),
+            },
+            e => CoupledError::Transport(e),
+        }
+    }
+}
+
+/// Told about the run as it goes (the app writes outputs from it).
+pub trait Observer {
+    /// Before the first step, with the initial state.
+    fn start(&mut self, model: &IceModel, t0: f64) -> Result<(), String>;
+    /// After interval `k` (ending at `t1`) with the forcing it used.
+    fn interval(
+        &mut self,
+        model: &IceModel,
+        report: &IntervalReport,
+        k: u64,
+        t1: f64,
+        forcing: &Forcing,
+    ) -> Result<(), String>;
+}
+
+/// Wall time of the coupling, summed over the run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CouplingTimes {
+    /// Receiving forcing: waiting for the peers, the transport and decoding.
+    pub receive: Duration,
+    /// Publishing feedback: encoding and the transport.
+    pub send: Duration,
+    /// Regridding both ways.
+    pub regrid: Duration,
+    /// The model's steps.
+    pub model: Duration,
+    /// The observer (outputs).
+    pub output: Duration,
+    /// Bytes of field values received.
+    pub bytes_in: u64,
+    /// Bytes of field values sent.
+    pub bytes_out: u64,
+}
+
+/// What the coupled run did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CoupledSummary {
+    /// Coupling steps completed.
+    pub steps: u64,
+    /// Timers.
+    pub times: CouplingTimes,
+    /// The peers it coupled with.
+    pub peers: Vec<String>,
+}
+
+struct Peer {
+    need: PeerNeed,
+    name: ComponentName,
+    handshake: Box<dyn Subscriber>,
+    forcing: Box<dyn Subscriber>,
+    control: Box<dyn Subscriber>,
+    grid: Option<PeerGrid>,
+    schedule: Schedule,
+}
+
+struct IcePublishers {
+    handshake: Box<dyn Publisher>,
+    control: Box<dyn Publisher>,
+    to_ocean: Box<dyn Publisher>,
+    to_atmosphere: Box<dyn Publisher>,
+}
+
+/// Runs the ice of `scene` coupled with the peers it needs until the scene's end.
+pub fn run_coupled_ice(
+    t: &mut dyn Transport,
+    scene: &CoupledScene,
+    model: &mut IceModel,
+    observer: &mut dyn Observer,
+    timeout: Duration,
+) -> Result<CoupledSummary, CoupledError> {
+    let run = t.run().clone();
+    let ice = t.component().clone();
+    let mut peers = Vec::new();
+    for need in needs(&model.settings) {
+        let name = need.role.component();
+        peers.push(Peer {
+            handshake: t.subscriber(&Topic::new(&run, &name, Stream::Handshake))?,
+            forcing: t.subscriber(&Topic::new(&run, &name, Stream::ToIce))?,
+            control: t.subscriber(&Topic::new(&run, &name, Stream::Control))?,
+            name,
+            need,
+            grid: None,
+            schedule: Schedule {
+                start_s: scene.start_s,
+                interval_s: scene.coupling_interval_s,
+            },
+        });
+    }
+    let mut pubs = IcePublishers {
+        handshake: t.publisher(&Topic::new(&run, &ice, Stream::Handshake))?,
+        control: t.publisher(&Topic::new(&run, &ice, Stream::Control))?,
+        to_ocean: t.publisher(&Topic::new(&run, &ice, Stream::ToOcean))?,
+        to_atmosphere: t.publisher(&Topic::new(&run, &ice, Stream::ToAtmosphere))?,
+    };
+    let mut at = (0u64, scene.start_s);
+    let result = coupled_loop(t, scene, model, observer, timeout, &mut peers, &mut pubs, &mut at);
+    if let Err(e) = &result
+        && publish_abort(&mut *pubs.control, at.0, at.1, &e.to_string())
+    {
+        for p in &peers {
+            if Some(&p.name) != e.culprit() {
+                wait_until_gone(t, &p.name, ABORT_LINGER);
+            }
+        }
+    }
+    result
+}
+
+/// Checks a peer's handshake against what the ice needs and the scene's schedule.
+fn check_handshake(
+    scene: &CoupledScene,
+    peer: &Peer,
+    hs: &Handshake,
+) -> Result<PeerGrid, CoupledError> {
+    let name = &peer.name;
+    let dir = peer.need.role.provides();
+    for field in &peer.need.fields {
+        let Some(spec) = hs
+            .provides
+            .iter()
+            .find(|p| p.name == *field && p.direction == dir)
+        else {
+            return Err(CoupledError::MissingField {
+                peer: name.clone(),
+                field: (*field).to_owned(),
+            });
+        };
+        let expected = catalogue::lookup(dir, field).map_or("", |q| q.unit);
+        if spec.unit != expected {
+            return Err(CoupledError::Unit {
+                peer: name.clone(),
+                field: (*field).to_owned(),
+                unit: spec.unit.clone(),
+                expected,
+            });
+        }
+    }
+    let schedule_err = |what, found, expected| CoupledError::Schedule {
+        peer: name.clone(),
+        what,
+        found,
+        expected,
+    };
+    let tol = 1e-6;
+    if (hs.coupling_interval_s - scene.coupling_interval_s).abs() > tol {
+        return Err(schedule_err(
+            "coupling_interval_s",
+            hs.coupling_interval_s,
+            scene.coupling_interval_s,
+        ));
+    }
+    if (hs.start_time_s - scene.start_s).abs() > tol {
+        return Err(schedule_err("start_time_s", hs.start_time_s, scene.start_s));
+    }
+    let end = scene.start_s + scene.duration_s;
+    if hs.end_time_s < end - tol {
+        return Err(schedule_err("end_time_s", hs.end_time_s, end));
+    }
+    let grid = hs.grid.as_ref().ok_or_else(|| CoupledError::NoGrid(name.clone()))?;
+    // Ocean fields count on sea nodes only; the atmosphere's everywhere.
+    let valid = |lon: f64, lat: f64| match peer.need.role {
+        Role::Ocean => !scene.is_land(lon, lat),
+        Role::Atmosphere => true,
+    };
+    PeerGrid::new(grid, &scene.projection, &valid).map_err(|source| CoupledError::Grid {
+        peer: name.clone(),
+        source,
+    })
+}
+
+/// The ice's output grid as it announces it.
+fn ice_grid(scene: &CoupledScene) -> Grid {
+    let g = &scene.output_grid;
+    Grid::LonLat {
+        lon0_deg: g.lon0,
+        lat0_deg: g.lat0,
+        dlon_deg: g.dlon,
+        dlat_deg: g.dlat,
+        nx: g.nx as u32,
+        ny: g.ny as u32,
+    }
+}
+
+#[allow(clippy::too_many_arguments)] // the loop's state
+fn coupled_loop(
+    t: &mut dyn Transport,
+    scene: &CoupledScene,
+    model: &mut IceModel,
+    observer: &mut dyn Observer,
+    timeout: Duration,
+    peers: &mut [Peer],
+    pubs: &mut IcePublishers,
+    at: &mut (u64, f64),
+) -> Result<CoupledSummary, CoupledError> {
+    let (run, ice) = (t.run().clone(), t.component().clone());
+    let mut summary = CoupledSummary {
+        peers: peers.iter().map(|p| p.name.to_string()).collect(),
+        ..CoupledSummary::default()
+    };
+    let mut times = CouplingTimes::default();
+    // 1. Handshakes.
+    let mut ice_needs = Vec::new();
+    for peer in peers.iter_mut() {
+        tracing::info!(peer = %peer.name, "ice: waiting for the handshake");
+        let what = || format!("the {}'s handshake", peer.name);
+        let msg = receive_from(t, &peer.name, &what, &mut *peer.handshake, timeout)
+            .map_err(|e| CoupledError::waiting(e, &peer.name, what()))?;
+        let Body::Handshake(hs) = msg.body else {
+            unreachable!("decode_for checks the stream")
+        };
+        peer.grid = Some(check_handshake(scene, peer, &hs)?);
+        let dir = peer.need.role.provides();
+        ice_needs.extend(
+            peer.need
+                .fields
+                .iter()
+                .filter_map(|f| catalogue::lookup(dir, f))
+                .map(FieldSpec::of),
+        );
+    }
+    let mut provides = Vec::new();
+    for peer in peers.iter() {
+        provides.extend(catalogue::fields_of(peer.need.role.feedback()).map(FieldSpec::of));
+    }
+    for peer in peers.iter() {
+        let feedback = match peer.need.role {
+            Role::Ocean => &mut pubs.to_ocean,
+            Role::Atmosphere => &mut pubs.to_atmosphere,
+        };
+        for p in [&mut pubs.handshake, &mut pubs.control, feedback] {
+            wait_for_subscribers_of(t, &peer.name, &mut **p, 1, timeout)
+                .map_err(|e| CoupledError::waiting(e, &peer.name, "its subscribers".into()))?;
+        }
+    }
+    // Every peer subscribes to the handshake and the control stream.
+    for p in [&mut pubs.handshake, &mut pubs.control] {
+        p.wait_for_subscribers(peers.len(), timeout)?;
+    }
+    let steps = scene.steps();
+    pubs.handshake.publish(&Message::new(
+        &run,
+        &ice,
+        0,
+        scene.start_s,
+        Body::Handshake(Handshake {
+            provides,
+            needs: ice_needs,
+            grid: Some(ice_grid(scene)),
+            coupling_interval_s: scene.coupling_interval_s,
+            start_time_s: scene.start_s,
+            end_time_s: scene.start_s + scene.duration_s,
+        }),
+    ))?;
+    let clock = Instant::now();
+    observer
+        .start(model, scene.start_s)
+        .map_err(CoupledError::Output)?;
+    times.output += clock.elapsed();
+
+    // 2. Steps.
+    for k in 0..steps {
+        let t_k = scene.start_s + k as f64 * scene.coupling_interval_s;
+        let t_next = scene.start_s + (k + 1) as f64 * scene.coupling_interval_s;
+        *at = (k, t_k);
+        let mut forcing = Forcing::default();
+        for peer in peers.iter_mut() {
+            let clock = Instant::now();
+            let msg = receive_step(t, peer, k, steps, timeout)?;
+            times.receive += clock.elapsed();
+            let Some((_, set)) = msg.body.field_set() else {
+                unreachable!("check_step_message checks for fields")
+            };
+            times.bytes_in += set.fields.iter().map(|f| 8 * f.data.len() as u64).sum::<u64>();
+            let clock = Instant::now();
+            let g = peer.grid.as_ref().expect("handshake checked");
+            match peer.need.role {
+                Role::Ocean => {
+                    let o = &mut forcing.ocean;
+                    o.u = g.field(set, "u_ocean", 3);
+                    o.v = g.field(set, "v_ocean", 3);
+                    o.ssh = g.field(set, "ssh", 3);
+                    if peer.need.fields.contains(&"q_ocean") {
+                        o.q_ocean = g.field(set, "q_ocean", 3);
+                    }
+                }
+                Role::Atmosphere => {
+                    let a = &mut forcing.atmosphere;
+                    a.wind_u = g.field(set, "u_wind", 0);
+                    a.wind_v = g.field(set, "v_wind", 0);
+                    a.t_air_k = g.field(set, "t_air", 0);
+                    a.q_air = g.field(set, "q_air", 0);
+                    a.cloud = g.field(set, "cloud", 0);
+                    a.sw_down = g.field(set, "sw_down", 0);
+                    a.lw_down = g.field(set, "lw_down", 0);
+                }
+            }
+            times.regrid += clock.elapsed();
+        }
+        let clock = Instant::now();
+        let report = model.step(&forcing, t_k, t_next)?;
+        times.model += clock.elapsed();
+        for peer in peers.iter() {
+            let clock = Instant::now();
+            let set = feedback(model, &forcing, peer, scene.coupling_interval_s);
+            times.regrid += clock.elapsed();
+            times.bytes_out += set.fields.iter().map(|f| 8 * f.data.len() as u64).sum::<u64>();
+            let clock = Instant::now();
+            let publisher = match peer.need.role {
+                Role::Ocean => &mut pubs.to_ocean,
+                Role::Atmosphere => &mut pubs.to_atmosphere,
+            };
+            publisher.publish(&Message::new(
+                &run,
+                &ice,
+                k,
+                t_k,
+                Body::fields(peer.need.role.feedback(), set),
+            ))?;
+            times.send += clock.elapsed();
+        }
+        let clock = Instant::now();
+        observer
+            .interval(model, &report, k, t_next, &forcing)
+            .map_err(CoupledError::Output)?;
+        times.output += clock.elapsed();
+        summary.steps = k + 1;
+    }
+    // 3. Finish.
+    *at = (steps, scene.start_s + scene.duration_s);
+    let mut last = None;
+    for peer in peers.iter_mut() {
+        match receive_step(t, peer, steps, steps, timeout)? {
+            msg @ Message {
+                body: Body::Control(Control::Finish),
+                ..
+            } => last = Some(msg.header),
+            other => {
+                return Err(CoupledError::Output(format!(
+                    "the {} sent {:?} after the last step",
+                    peer.name, other.header
+                )));
+            }
+        }
+    }
+    let (step, time) = last.map_or((steps, scene.start_s + scene.duration_s), |h| {
+        (h.step, h.model_time_s)
+    });
+    pubs.control.publish(&Message::new(
+        &run,
+        &ice,
+        step,
+        time,
+        Body::Control(Control::Finish),
+    ))?;
+    let deadline = Instant::now() + timeout;
+    for peer in peers.iter() {
+        while t.peer_state(&peer.name)? == PeerState::Alive && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    summary.times = times;
+    Ok(summary)
+}
+
+/// Receives the forcing of step `k` from `peer` (checked), or its `Finish` when `k` is the
+/// scene's last step + 1.
+fn receive_step(
+    t: &mut dyn Transport,
+    peer: &mut Peer,
+    k: u64,
+    steps: u64,
+    timeout: Duration,
+) -> Result<Message, CoupledError> {
+    let what = || {
+        if k < steps {
+            format!("the {}'s forcing of step {k}", peer.name)
+        } else {
+            format!("the {}'s Finish", peer.name)
+        }
+    };
+    loop {
+        let (which, msg) = receive_first_from(
+            t,
+            &peer.name,
+            &what,
+            &mut [&mut *peer.forcing, &mut *peer.control],
+            timeout,
+        )
+        .map_err(|e| CoupledError::waiting(e, &peer.name, what()))?;
+        if which == 1 {
+            match msg.body {
+                Body::Control(Control::Finish) if k >= steps => return Ok(msg),
+                Body::Control(Control::Finish) => {
+                    return Err(CoupledError::EarlyFinish {
+                        peer: peer.name.clone(),
+                        step: msg.header.step,
+                        steps,
+                    });
+                }
+                Body::Control(Control::Abort { reason }) => {
+                    return Err(CoupledError::Aborted {
+                        peer: peer.name.clone(),
+                        reason,
+                    });
+                }
+                _ => continue,
+            }
+        }
+        let topic = peer.forcing.topic().to_string();
+        let grid = &peer.grid.as_ref().expect("handshake checked").wire;
+        check_step_message(&msg, &topic, k, &peer.schedule, grid).map_err(|source| {
+            CoupledError::Protocol {
+                peer: peer.name.clone(),
+                source,
+            }
+        })?;
+        return Ok(msg);
+    }
+}
+
+/// The feedback for `peer`: the particles projected onto its grid (conservative deposit).
+///
+/// Ice → ocean (per unit cell area): `ice_concentration`, the ice-ocean stress
+/// τ = N ρ_w c_w |V − V_w| (V − V_w) on the ocean, the heat into the ocean (the ocean heat flux
+/// the ice took, with opposite sign, plus melt-out heat and shortwave through the ice) and the
+/// fresh water from melt (negative while freezing), all means over the interval.
+/// Ice → atmosphere: `ice_concentration` (per cell area) and, as means over the ice-covered
+/// part of each cell, surface temperature, albedo and the upward sensible, latent and longwave
+/// fluxes; where a cell holds no ice, the open water's freezing point, albedo and emission and
+/// no turbulent flux.
+fn feedback(model: &IceModel, forcing: &Forcing, peer: &Peer, interval_s: f64) -> FieldSet {
+    let g = peer.grid.as_ref().expect("handshake checked");
+    let p = &model.particles;
+    let dep = Deposit::new(p, model.dynamics.kernel.as_ref(), g);
+    let rho = model.thermo.rho_ice;
+    let area: Vec<f64> = (0..p.len())
+        .map(|k| {
+            if p.thickness[k] > 0.0 {
+                p.mass[k] / (rho * p.thickness[k])
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let ice_area = dep.sum(|k| area[k]);
+    let per_cell = |v: Vec<f64>| -> Vec<f64> { v.into_iter().map(|x| x / dep.cell_area).collect() };
+    let conc: Vec<f64> = ice_area
+        .iter()
+        .map(|a| (a / dep.cell_area).clamp(0.0, 1.0))
+        .collect();
+    let d = &model.diag;
+    let mean = |k: usize, v: f64| if d[k].seconds > 0.0 { v / interval_s } else { 0.0 };
+    let role = peer.need.role;
+    let dir = role.feedback();
+    let t_f = model.thermo.base_temperature + KELVIN;
+    let over_ice = |q: &dyn Fn(usize) -> f64, empty: f64| -> Vec<f64> {
+        let s = dep.sum(|k| area[k] * q(k));
+        s.iter()
+            .zip(&ice_area)
+            .map(|(s, a)| if *a > 1e-9 * dep.cell_area { s / a } else { empty })
+            .collect()
+    };
+    let values = |name: &str| -> Vec<f64> {
+        match (role, name) {
+            (_, "ice_concentration") => conc.clone(),
+            (Role::Ocean, "tau_x_ice_ocean" | "tau_y_ice_ocean") => {
+                let c = model.dynamics.params.rho_water * model.dynamics.params.c_water;
+                let axis = usize::from(name == "tau_y_ice_ocean");
+                per_cell(dep.sum(|k| {
+                    let w = forcing.sample(p.x[k], p.y[k], 0.0).map_or([0.0; 2], |s| s.current);
+                    let (du, dv) = (p.u[k] - w[0], p.v[k] - w[1]);
+                    let s = du.hypot(dv);
+                    area[k] * c * s * [du, dv][axis]
+                }))
+            }
+            (Role::Ocean, "q_ice_ocean") => {
+                per_cell(dep.sum(|k| area[k] * mean(k, d[k].heat_to_ocean)))
+            }
+            (Role::Ocean, "fw_flux") => per_cell(dep.sum(|k| area[k] * mean(k, d[k].fresh_water))),
+            (Role::Atmosphere, "t_surface") => {
+                over_ice(&|k| model.columns[k].t_surface + KELVIN, t_f)
+            }
+            (Role::Atmosphere, "albedo") => over_ice(
+                &|k| {
+                    if d[k].seconds > 0.0 {
+                        d[k].albedo / d[k].seconds
+                    } else {
+                        crate::thermo::radiation::albedo(&model.thermo, p.thickness[k])
+                    }
+                },
+                model.settings.new_ice.albedo_water,
+            ),
+            (Role::Atmosphere, "q_sensible_up") => over_ice(&|k| mean(k, d[k].sensible_up), 0.0),
+            (Role::Atmosphere, "q_latent_up") => over_ice(&|k| mean(k, d[k].latent_up), 0.0),
+            (Role::Atmosphere, "lw_up") => {
+                let open = model.thermo.emissivity_ice * model.thermo.stefan_boltzmann * t_f.powi(4);
+                over_ice(
+                    &|k| {
+                        if d[k].seconds > 0.0 {
+                            d[k].lw_up / d[k].seconds
+                        } else {
+                            let ts = model.columns[k].t_surface + KELVIN;
+                            model.thermo.emissivity_ice * model.thermo.stefan_boltzmann * ts.powi(4)
+                        }
+                    },
+                    open,
+                )
+            }
+            _ => vec![0.0; dep.nodes],
+        }
+    };
+    FieldSet {
+        grid: g.wire.clone(),
+        fields: catalogue::fields_of(dir)
+            .map(|q| {
+                let mut data = values(q.name);
+                // Stay inside the contract's sanity range (a clamp only ever bites on
+                // concentration rounding above 1).
+                for v in &mut data {
+                    *v = v.clamp(q.min, q.max);
+                }
+                Field {
+                    name: q.name.into(),
+                    unit: q.unit.into(),
+                    data,
+                }
+            })
+            .collect(),
+    }
+}
