@@ -2,15 +2,19 @@
 //!
 //! 1. publish the handshake (name, schema, provided fields, grid, coupling interval) and read
 //!    the ice's; stop with an error naming the field if the ice needs one this process does
-//!    not provide;
-//! 2. for every step k: publish the fields at t_k, then wait for the ice's feedback of step k
-//!    (which this process would use for step k+1);
+//!    not provide (the ice may need a subset of what it provides). `provides` is the process's
+//!    own list (e.g. `Atmosphere::provides()`: radiation only when configured), `needs` the
+//!    non-optional fields of its feedback direction;
+//! 2. for every step k: publish the fields at t_k — computed from the ice's feedback of step
+//!    k−1 (none at step 0) — then wait for the ice's feedback of step k and add it to the
+//!    [`FeedbackBudget`];
 //! 3. publish `Finish` and wait for the ice's `Finish` in return.
 //!
 //! Every wait has a timeout and watches the ice's liveness between slices of at most
 //! [`interfaces::transport::LIVENESS_SLICE`], so a dead ice is reported within a fraction of a
 //! second. The ice's feedback is checked like the ice checks the forcing: step index, model
-//! time `start + k × interval`, the grid of the ice's handshake. Whatever error stops the loop
+//! time `start + k × interval`, and **this process's own grid** (`plan.grid`): the ice
+//! projects its feedback onto each peer's grid. Whatever error stops the loop
 //! is first sent to the ice as `Abort { reason }` (unless the ice aborted itself or is gone).
 
 use std::time::Duration;
@@ -79,6 +83,26 @@ pub enum DriverError {
     /// The ice aborted the run.
     #[error("the ice aborted the run: {0}")]
     Aborted(String),
+    /// The process claims to provide a field that its direction's catalogue does not list.
+    #[error("{producer} cannot provide {name:?}: not a {direction:?} field of the catalogue")]
+    NotInCatalogue {
+        /// Field.
+        name: String,
+        /// Direction.
+        direction: Direction,
+        /// This process.
+        producer: ComponentName,
+    },
+    /// The land mask does not match the grid.
+    #[error("the land mask has {mask} nodes, the grid of {producer} {grid}")]
+    LandMask {
+        /// Nodes of the mask.
+        mask: usize,
+        /// Nodes of the grid.
+        grid: usize,
+        /// This process.
+        producer: ComponentName,
+    },
     /// A message of the wrong kind arrived.
     #[error("unexpected message on {topic}: {what}")]
     Unexpected {
@@ -113,9 +137,100 @@ pub struct ForcingPlan {
 pub struct ForcingSummary {
     /// Steps exchanged.
     pub steps: u64,
-    /// Bytes-free check: sum over steps of the mean of the first feedback field (a fingerprint
-    /// of what the ice sent, for comparing runs).
+    /// Bytes-free check: sum over steps of the plain (unweighted) mean of the first feedback
+    /// field (a fingerprint of what the ice sent, for comparing runs bit for bit).
     pub feedback_fingerprint: f64,
+    /// What the ice sent, integrated over the run.
+    pub budget: FeedbackBudget,
+}
+
+/// The budget of one feedback field.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FieldBudget {
+    /// Wire name.
+    pub name: String,
+    /// Unit of the field.
+    pub unit: String,
+    /// Sum over steps of the area-weighted mean over sea nodes, `Σ_k Σ_i a_i f_ik / Σ_i a_i`
+    /// (in `unit`; divide by the steps for the run mean).
+    pub mean_sum: f64,
+    /// For fluxes (`W m-2`, `kg m-2 s-1`): the time- and area-integrated total over sea nodes,
+    /// `Σ_k Σ_i f_ik a_i Δt` with Δt the coupling interval (the feedback of step k holds over
+    /// t_k → t_k+1), in [`Self::integral_unit`]; `None` for other fields.
+    pub integral: Option<f64>,
+    /// `J` or `kg` for fluxes, else `None`.
+    pub integral_unit: Option<&'static str>,
+}
+
+/// What the ice sent over a run: per field, the sum of its area-weighted means and, for fluxes,
+/// its total. Cell areas come from [`crate::grids::row_cell_areas_m2`] (lon/lat cells on the
+/// sphere of radius [`interfaces::grid::EARTH_RADIUS_M`]); land nodes are left out. Sums run
+/// sequentially in node order, so equal feedback gives equal bits.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FeedbackBudget {
+    /// Steps added.
+    pub steps: u64,
+    /// Sea area of the grid, m².
+    pub sea_area_m2: f64,
+    /// Per field, in the order of the first feedback message.
+    pub fields: Vec<FieldBudget>,
+}
+
+impl FeedbackBudget {
+    /// The budget of the field called `name`.
+    pub fn get(&self, name: &str) -> Option<&FieldBudget> {
+        self.fields.iter().find(|f| f.name == name)
+    }
+
+    /// Adds the feedback of one step, held for `interval_s`; `land[i]` true where node `i` of
+    /// the set's grid is land (`None`: all sea).
+    pub fn add(&mut self, set: &FieldSet, land: Option<&[bool]>, interval_s: f64) {
+        let (nx, _) = set.grid.shape();
+        let rows = crate::grids::row_cell_areas_m2(&set.grid);
+        let sea = |i: usize| land.is_none_or(|l| !l.get(i).copied().unwrap_or(false));
+        let area = |i: usize| rows[i / nx as usize];
+        let mut sea_area = 0.0;
+        for i in 0..set.grid.len() {
+            if sea(i) {
+                sea_area += area(i);
+            }
+        }
+        self.sea_area_m2 = sea_area;
+        for f in &set.fields {
+            let mut total = 0.0;
+            for (i, &x) in f.data.iter().enumerate() {
+                if sea(i) {
+                    total += x * area(i);
+                }
+            }
+            let integral_unit = match f.unit.as_str() {
+                "W m-2" => Some("J"),
+                "kg m-2 s-1" => Some("kg"),
+                _ => None,
+            };
+            let k = match self.fields.iter().position(|b| b.name == f.name) {
+                Some(k) => k,
+                None => {
+                    self.fields.push(FieldBudget {
+                        name: f.name.clone(),
+                        unit: f.unit.clone(),
+                        mean_sum: 0.0,
+                        integral: integral_unit.map(|_| 0.0),
+                        integral_unit,
+                    });
+                    self.fields.len() - 1
+                }
+            };
+            let b = &mut self.fields[k];
+            if sea_area > 0.0 {
+                b.mean_sum += total / sea_area;
+            }
+            if let Some(i) = &mut b.integral {
+                *i += total * interval_s;
+            }
+        }
+        self.steps += 1;
+    }
 }
 
 impl DriverError {
@@ -147,12 +262,31 @@ struct Ports {
     control: Box<dyn Publisher>,
 }
 
-/// Runs the loop: `fields(t)` gives the fields at model time `t`. Any error is sent to the ice
-/// as an `Abort` first.
+/// The loop of a process that publishes every catalogue field of `plan.provides` and ignores
+/// the feedback: [`run_forcing_process`] with the whole catalogue, no land mask and
+/// `fields(t)`. Kept for the current `seaice ocean`; new callers use [`run_forcing_process`].
 pub fn run_forcing(
     t: &mut dyn Transport,
     plan: &ForcingPlan,
     fields: &mut dyn FnMut(f64) -> FieldSet,
+) -> Result<ForcingSummary, DriverError> {
+    let all: Vec<&str> = catalogue::fields_of(plan.provides)
+        .map(|q| q.name)
+        .collect();
+    run_forcing_process(t, plan, &all, None, &mut |t_s, _| fields(t_s))
+}
+
+/// Runs the loop of a forcing process. `provides` names the fields it publishes (its handshake;
+/// catalogue names of `plan.provides`, e.g. `Atmosphere::provides()`); `land` marks the land
+/// nodes of `plan.grid` for the budget (`None`: all sea); `fields(t_k, feedback)` gives the
+/// fields at model time `t_k` from the ice's feedback of the previous step (`None` at step 0).
+/// Any error is sent to the ice as an `Abort` first.
+pub fn run_forcing_process(
+    t: &mut dyn Transport,
+    plan: &ForcingPlan,
+    provides: &[&str],
+    land: Option<&[bool]>,
+    fields: &mut dyn FnMut(f64, Option<&FieldSet>) -> FieldSet,
 ) -> Result<ForcingSummary, DriverError> {
     let run = t.run().clone();
     let me = t.component().clone();
@@ -166,7 +300,7 @@ pub fn run_forcing(
         control: t.publisher(&Topic::new(&run, &me, Stream::Control))?,
     };
     let mut at = (0, plan.start_time_s);
-    let result = forcing_loop(t, &mut ports, plan, fields, &mut at);
+    let result = forcing_loop(t, &mut ports, plan, provides, land, fields, &mut at);
     if let Err(e) = &result
         && e.tells_ice()
         && publish_abort(&mut *ports.control, at.0, at.1, &e.to_string())
@@ -181,15 +315,35 @@ fn forcing_loop(
     t: &mut dyn Transport,
     ports: &mut Ports,
     plan: &ForcingPlan,
-    fields: &mut dyn FnMut(f64) -> FieldSet,
+    provides: &[&str],
+    land: Option<&[bool]>,
+    fields: &mut dyn FnMut(f64, Option<&FieldSet>) -> FieldSet,
     at: &mut (u64, f64),
 ) -> Result<ForcingSummary, DriverError> {
     let run = t.run().clone();
     let me = t.component().clone();
     let ice = ComponentName::ice();
-    let provides: Vec<FieldSpec> = catalogue::fields_of(plan.provides)
-        .map(FieldSpec::of)
-        .collect();
+    let provides: Vec<FieldSpec> = provides
+        .iter()
+        .map(|&name| {
+            catalogue::lookup(plan.provides, name)
+                .map(FieldSpec::of)
+                .ok_or_else(|| DriverError::NotInCatalogue {
+                    name: name.to_owned(),
+                    direction: plan.provides,
+                    producer: me.clone(),
+                })
+        })
+        .collect::<Result<_, _>>()?;
+    if let Some(l) = land
+        && l.len() != plan.grid.len()
+    {
+        return Err(DriverError::LandMask {
+            mask: l.len(),
+            grid: plan.grid.len(),
+            producer: me.clone(),
+        });
+    }
     let needs: Vec<FieldSpec> = catalogue::fields_of(plan.feedback)
         .filter(|q| !q.optional)
         .map(FieldSpec::of)
@@ -240,14 +394,17 @@ fn forcing_loop(
         start_s: plan.start_time_s,
         interval_s: plan.interval_s,
     };
-    let ice_grid: Grid = theirs.grid.clone().unwrap_or_else(|| plan.grid.clone());
+    // The ice projects its feedback onto this process's own grid.
+    let feedback_grid: &Grid = &plan.grid;
     let feedback_topic = ports.feedback.topic().to_string();
 
     let mut fingerprint = 0.0;
+    let mut budget = FeedbackBudget::default();
+    let mut previous: Option<FieldSet> = None;
     for step in 0..plan.steps {
         let t_k = schedule.time_of(step);
         *at = (step, t_k);
-        let set = fields(t_k);
+        let set = fields(t_k, previous.as_ref());
         ports.data.publish(&Message::new(
             &run,
             &me,
@@ -277,17 +434,23 @@ fn forcing_loop(
                 }
             }
         }
-        check_step_message(&reply, &feedback_topic, step, &schedule, &ice_grid).map_err(
+        check_step_message(&reply, &feedback_topic, step, &schedule, feedback_grid).map_err(
             |source| DriverError::Protocol {
                 producer: me.clone(),
                 source,
             },
         )?;
-        if let Some((_, set)) = reply.body.field_set()
-            && let Some(f) = set.fields.first()
-        {
+        let (Body::IceToOcean(set) | Body::IceToAtmosphere(set)) = reply.body else {
+            return Err(DriverError::Unexpected {
+                topic: feedback_topic,
+                what: format!("a {} message", reply.body.stream().as_str()),
+            });
+        };
+        if let Some(f) = set.fields.first() {
             fingerprint += f.data.iter().sum::<f64>() / f.data.len() as f64;
         }
+        budget.add(&set, land, plan.interval_s);
+        previous = Some(set);
     }
     *at = (plan.steps, schedule.time_of(plan.steps));
     ports.control.publish(&Message::new(
@@ -315,5 +478,6 @@ fn forcing_loop(
     Ok(ForcingSummary {
         steps: plan.steps,
         feedback_fingerprint: fingerprint,
+        budget,
     })
 }

@@ -2,9 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
+use forcing_mock::station::{self, BadWeather, CsvError, WeatherSeries, weather_checked};
 use serde::Deserialize;
 
-use super::time::parse_utc;
 use super::{Ctx, KeyRange, RawHeader, SceneError, Timing, parse_toml, read_scene, timing};
 use crate::thermo::column::ColumnForcing;
 use crate::thermo::params::{
@@ -116,24 +116,9 @@ struct RawForcing {
     q_ocean_w_m2: Option<f64>,
 }
 
-/// Weather at one time (SI, air temperature °C for the physics).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Weather {
-    /// 10 m wind speed, m/s.
-    pub wind: f64,
-    /// Air temperature, °C.
-    pub t_air_c: f64,
-    /// Specific humidity, kg/kg.
-    pub q_air: f64,
-    /// Cloud fraction.
-    pub cloud: f64,
-    /// Downward shortwave, W/m², if given.
-    pub sw_down: Option<f64>,
-    /// Downward longwave, W/m², if given.
-    pub lw_down: Option<f64>,
-    /// Ocean heat flux, W/m², if given.
-    pub q_ocean: Option<f64>,
-}
+/// Weather at one time (SI, air temperature °C for the physics): the station type of
+/// `forcing_mock`, shared with the atmosphere process.
+pub use forcing_mock::station::Weather;
 
 /// Forcing of a column scene.
 #[derive(Clone, Debug, PartialEq)]
@@ -150,25 +135,7 @@ impl ColumnForcingSeries {
     pub fn at(&self, t: f64) -> Weather {
         match self {
             ColumnForcingSeries::Constant(w) => w.clone(),
-            ColumnForcingSeries::Series(v) => {
-                let k = v.partition_point(|(tk, _)| *tk <= t).clamp(1, v.len() - 1);
-                let ((t0, a), (t1, b)) = (&v[k - 1], &v[k]);
-                let f = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
-                let lerp = |x: f64, y: f64| x + f * (y - x);
-                let opt = |x: Option<f64>, y: Option<f64>| match (x, y) {
-                    (Some(x), Some(y)) => Some(lerp(x, y)),
-                    (x, _) => x,
-                };
-                Weather {
-                    wind: lerp(a.wind, b.wind),
-                    t_air_c: lerp(a.t_air_c, b.t_air_c),
-                    q_air: lerp(a.q_air, b.q_air),
-                    cloud: lerp(a.cloud, b.cloud),
-                    sw_down: opt(a.sw_down, b.sw_down),
-                    lw_down: opt(a.lw_down, b.lw_down),
-                    q_ocean: opt(a.q_ocean, b.q_ocean),
-                }
-            }
+            ColumnForcingSeries::Series(v) => station::interpolate(v, t),
         }
     }
 }
@@ -518,61 +485,6 @@ fn physics(c: &Ctx<'_>, r: RawPhysics) -> Result<ThermoParams, SceneError> {
     Ok(p)
 }
 
-#[allow(clippy::too_many_arguments)] // one argument per weather variable
-fn weather_checked(
-    wind: f64,
-    t_air_k: f64,
-    q: f64,
-    cloud: f64,
-    sw: Option<f64>,
-    lw: Option<f64>,
-    qo: Option<f64>,
-) -> Result<Weather, BadWeather> {
-    use crate::thermo::params::forcing_range as r;
-    Ok(Weather {
-        wind: check_value("wind_m_s", wind, r::WIND_M_S, "m/s")?,
-        t_air_c: check_value("t_air_k", t_air_k, r::T_AIR_K, "K")? - KELVIN,
-        q_air: check_value("q_air_kg_kg", q, r::Q_AIR_KG_KG, "kg/kg")?,
-        cloud: check_value("cloud_fraction", cloud, r::CLOUD, "")?,
-        sw_down: sw
-            .map(|v| check_value("sw_down_w_m2", v, r::SW_DOWN_W_M2, "W/m²"))
-            .transpose()?,
-        lw_down: lw
-            .map(|v| check_value("lw_down_w_m2", v, r::LW_DOWN_W_M2, "W/m²"))
-            .transpose()?,
-        q_ocean: qo
-            .map(|v| check_value("q_ocean_w_m2", v, r::OCEAN_HEAT_FLUX_W_M2, "W/m²"))
-            .transpose()?,
-    })
-}
-
-/// A weather value outside its range: the column name, the value, what is allowed.
-#[derive(Debug)]
-struct BadWeather(&'static str, f64, String);
-
-impl std::fmt::Display for BadWeather {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} = {}: {}", self.0, self.1, self.2)
-    }
-}
-
-fn check_value(
-    name: &'static str,
-    v: f64,
-    (lo, hi): (f64, f64),
-    unit: &str,
-) -> Result<f64, BadWeather> {
-    if v.is_finite() && (lo..=hi).contains(&v) {
-        Ok(v)
-    } else {
-        Err(BadWeather(
-            name,
-            v,
-            format!("must lie in [{lo}, {hi}] {unit}"),
-        ))
-    }
-}
-
 fn forcing(
     c: &Ctx<'_>,
     r: RawForcing,
@@ -599,9 +511,13 @@ fn forcing(
                 r.lw_down_w_m2,
                 r.q_ocean_w_m2,
             )
-            .map_err(|BadWeather(name, v, allowed)| {
-                c.field(&format!("forcing.{name}"), v, &allowed)
-            })?;
+            .map_err(
+                |BadWeather {
+                     name,
+                     value,
+                     allowed,
+                 }| { c.field(&format!("forcing.{name}"), value, &allowed) },
+            )?;
             Ok(ColumnForcingSeries::Constant(w))
         }
         "csv" => {
@@ -649,124 +565,23 @@ fn forcing(
 }
 
 /// Columns of a weather CSV file; the first non-comment line is the header.
-pub const CSV_COLUMNS: [&str; 8] = [
-    "time",
-    "wind_m_s",
-    "t_air_k",
-    "q_air_kg_kg",
-    "cloud_fraction",
-    "sw_down_w_m2",
-    "lw_down_w_m2",
-    "q_ocean_w_m2",
-];
+pub use forcing_mock::station::CSV_COLUMNS;
 
 /// Parses a weather series: `#` comment lines, a header naming the columns (the first five of
 /// [`CSV_COLUMNS`] required, the rest optional), one row per time, times in UTC ISO 8601 and
-/// strictly increasing.
+/// strictly increasing (the parser of `forcing_mock::station`; `path` names the file in errors).
 pub fn parse_weather_csv(text: &str, path: &Path) -> Result<Vec<(f64, Weather)>, SceneError> {
     parse_weather_csv_lines(text, path).map(|(series, _)| series)
 }
-
-/// A weather series: (s since 1970-01-01 UTC, weather) in time order.
-type WeatherSeries = Vec<(f64, Weather)>;
 
 /// [`parse_weather_csv`], also giving the 1-based file line of each row.
 fn parse_weather_csv_lines(
     text: &str,
     path: &Path,
 ) -> Result<(WeatherSeries, Vec<usize>), SceneError> {
-    let err = |line: usize, message: String| SceneError::Csv {
+    station::parse_weather_csv_lines(text).map_err(|CsvError { line, message }| SceneError::Csv {
         path: path.to_path_buf(),
         line,
         message,
-    };
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let (hline, header) = lines
-        .next()
-        .ok_or_else(|| err(1, "no header line".into()))?;
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-    for name in &cols {
-        if !CSV_COLUMNS.contains(name) {
-            return Err(err(
-                hline + 1,
-                format!(
-                    "unknown column {name:?}; known columns: {}",
-                    CSV_COLUMNS.join(", ")
-                ),
-            ));
-        }
-    }
-    for (k, name) in cols.iter().enumerate() {
-        if cols[..k].contains(name) {
-            return Err(err(
-                hline + 1,
-                format!(
-                    "column {name:?} appears twice (columns {} and {})",
-                    cols[..k].iter().position(|c| c == name).unwrap_or(0) + 1,
-                    k + 1
-                ),
-            ));
-        }
-    }
-    let idx = |name: &str| cols.iter().position(|c| *c == name);
-    let mut req = [0usize; 5];
-    for (k, name) in CSV_COLUMNS[..5].iter().enumerate() {
-        req[k] =
-            idx(name).ok_or_else(|| err(hline + 1, format!("missing required column {name:?}")))?;
-    }
-    let opt: Vec<Option<usize>> = CSV_COLUMNS[5..].iter().map(|n| idx(n)).collect();
-    let mut out: Vec<(f64, Weather)> = Vec::new();
-    let mut row_lines = Vec::new();
-    for (ln, line) in lines {
-        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-        if cells.len() != cols.len() {
-            return Err(err(
-                ln + 1,
-                format!("{} values, the header has {}", cells.len(), cols.len()),
-            ));
-        }
-        let t =
-            parse_utc(cells[req[0]]).map_err(|e| err(ln + 1, format!("column \"time\": {e}")))?;
-        let num = |k: usize| -> Result<f64, SceneError> {
-            cells[k].parse::<f64>().map_err(|_| {
-                err(
-                    ln + 1,
-                    format!("column {:?}: {:?} is not a number", cols[k], cells[k]),
-                )
-            })
-        };
-        let optv = |o: Option<usize>| -> Result<Option<f64>, SceneError> {
-            match o {
-                Some(k) if !cells[k].is_empty() => num(k).map(Some),
-                _ => Ok(None),
-            }
-        };
-        let w = weather_checked(
-            num(req[1])?,
-            num(req[2])?,
-            num(req[3])?,
-            num(req[4])?,
-            optv(opt[0])?,
-            optv(opt[1])?,
-            optv(opt[2])?,
-        )
-        .map_err(|e| err(ln + 1, format!("column {e}")))?;
-        if let Some((prev, _)) = out.last()
-            && t <= *prev
-        {
-            return Err(err(
-                ln + 1,
-                format!("time {} is not after the previous row", cells[req[0]]),
-            ));
-        }
-        out.push((t, w));
-        row_lines.push(ln + 1);
-    }
-    if out.len() < 2 {
-        return Err(err(hline + 1, "a series needs at least two rows".into()));
-    }
-    Ok((out, row_lines))
+    })
 }

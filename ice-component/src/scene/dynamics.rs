@@ -369,7 +369,7 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
         )?,
         period_s: c.range(
             "forcing.tide_period_s",
-            f.tide_period_s.unwrap_or(44_714.0),
+            f.tide_period_s.unwrap_or(forcing_mock::tides::M2_PERIOD_S),
             60.0,
             1e7,
             "s",

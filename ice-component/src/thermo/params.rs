@@ -173,24 +173,10 @@ impl Default for ThermoParams {
 }
 
 /// Accepted range of each column forcing value, SI, the air temperature in kelvin as it crosses
-/// interfaces: the one home of these bounds for the column physics, the scene readers (CSV and
-/// constant forcing) and — checked by a test — the coupling catalogue of `interfaces`.
-pub mod forcing_range {
-    /// 10 m wind speed, m/s.
-    pub const WIND_M_S: (f64, f64) = (0.0, 100.0);
-    /// Air temperature, K.
-    pub const T_AIR_K: (f64, f64) = (180.0, 330.0);
-    /// Specific humidity, kg/kg.
-    pub const Q_AIR_KG_KG: (f64, f64) = (0.0, 0.05);
-    /// Cloud fraction.
-    pub const CLOUD: (f64, f64) = (0.0, 1.0);
-    /// Downward shortwave, W/m².
-    pub const SW_DOWN_W_M2: (f64, f64) = (0.0, 1500.0);
-    /// Downward longwave, W/m².
-    pub const LW_DOWN_W_M2: (f64, f64) = (0.0, 800.0);
-    /// Ocean heat flux into the ice base, W/m².
-    pub const OCEAN_HEAT_FLUX_W_M2: (f64, f64) = (-2000.0, 2000.0);
-}
+/// interfaces: the one home of these bounds is `forcing_mock::ranges` (shared with the station
+/// CSV and the atmosphere/ocean mocks); this path re-exports it for the column physics and the
+/// scene readers, and a test checks it against the coupling catalogue of `interfaces`.
+pub use forcing_mock::ranges as forcing_range;
 
 /// A parameter outside its allowed range.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
