@@ -29,7 +29,7 @@
 //!     `u = −S sin(dir)`, `v = −S cos(dir)`;
 //!   - specific humidity at 70 % relative humidity over ice,
 //!     `q = 0.7 · (1.16378e7/ρ_a) exp(−5897.8/T)`, ρ_a = 1.29 kg/m³ (PHYSICS.md §3.2;
-//!     at −10 °C: 1.15e-3 kg/kg);
+//!     at −10 °C: 0.7 × 1.67e-3 = 1.17e-3 kg/kg);
 //!   - cloud 0.3 (the paper's 3 tenths);
 //!   - no `sw_down`/`lw_down`: the ice parameterises radiation as the paper does.
 //!
@@ -473,5 +473,246 @@ impl Atmosphere {
             grid: grid.clone(),
             fields,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use interfaces::{Body, ComponentName, Message, RunId, codec};
+
+    fn parse(text: &str) -> AtmosphereConfig {
+        #[derive(Deserialize)]
+        struct Scene {
+            atmosphere: AtmosphereConfig,
+        }
+        toml::from_str::<Scene>(text).unwrap().atmosphere
+    }
+
+    fn scenes() -> &'static Path {
+        Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes"))
+    }
+
+    fn bay() -> Grid {
+        covering_grid(119.5, 122.6, 38.5, 41.2, 0.25).unwrap()
+    }
+
+    fn assert_valid(set: FieldSet) {
+        let msg = Message::new(
+            &RunId::new("t").unwrap(),
+            &ComponentName::atmosphere(),
+            0,
+            WINTER_START_S,
+            Body::AtmosphereToIce(set),
+        );
+        codec::validate(&msg).unwrap();
+    }
+
+    #[test]
+    fn analytic_winter_stays_in_range_and_varies_over_the_bay() {
+        let a = parse("[atmosphere]\nmode = \"analytic-winter\"\n")
+            .validate(scenes())
+            .unwrap();
+        assert_eq!(
+            a.provides(),
+            ["u_wind", "v_wind", "t_air", "q_air", "cloud"]
+        );
+        assert_eq!(a.grid_spacing_deg(), 0.25);
+        let g = bay();
+        for k in 0..=48 {
+            let t = WINTER_START_S + f64::from(k) * 3600.0;
+            let set = a.fields(&g, t);
+            for (lon, lat) in node_lon_lat(&g) {
+                let w = a.at(lon, lat, t);
+                let s = w.u_wind.hypot(w.v_wind);
+                assert!((5.0..=9.0).contains(&s), "speed {s}");
+                // Northerly: the wind blows towards the south.
+                assert!(w.v_wind < 0.0);
+                assert!((255.0..=271.0).contains(&w.t_air), "{}", w.t_air);
+                let rh = w.q_air / q_sat_ice(w.t_air);
+                assert!((rh - 0.7).abs() < 1e-12);
+                assert_eq!(w.cloud, 0.3);
+            }
+            let v = &set.get("v_wind").unwrap().data;
+            assert!(v.iter().any(|x| *x != v[0]), "the wind is not uniform");
+            assert_valid(set);
+        }
+        // At −10 °C the humidity is 70 % of 1.65e-3 (PHYSICS.md §3.2 quotes 1.65e-3).
+        assert!((q_sat_ice(263.15) - 1.65e-3).abs() < 0.03e-3);
+    }
+
+    #[test]
+    fn analytic_winter_diurnal_extremes_at_six_and_fourteen_local_solar_time() {
+        let lon = 121.35;
+        let solar = |t: f64| (t.rem_euclid(86_400.0) / 3600.0 + lon / 15.0).rem_euclid(24.0);
+        // One day of minutes from the start.
+        let (mut tmin, mut tmax) = ((f64::MAX, 0.0), (f64::MIN, 0.0));
+        for m in 0..24 * 60 {
+            let t = WINTER_START_S + f64::from(m) * 60.0;
+            let w = analytic_winter(lon, 40.5, t);
+            if w.t_air < tmin.0 {
+                tmin = (w.t_air, t);
+            }
+            if w.t_air > tmax.0 {
+                tmax = (w.t_air, t);
+            }
+        }
+        // Two-sided: within one sample (1 min) of the stated hours.
+        assert!(
+            (solar(tmin.1) - 6.0).abs() <= 1.0 / 60.0,
+            "{}",
+            solar(tmin.1)
+        );
+        assert!(
+            (solar(tmax.1) - 14.0).abs() <= 1.0 / 60.0,
+            "{}",
+            solar(tmax.1)
+        );
+        assert!((tmin.0 - (263.15 - 4.0)).abs() < 1e-6 && (tmax.0 - (263.15 + 4.0)).abs() < 1e-6);
+        // The case starts at 08:40 Beijing time = 00:40 UTC.
+        assert!((solar(WINTER_START_S) - (40.0 / 60.0 + lon / 15.0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn station_mode_applies_the_shipped_series_uniformly() {
+        let a = parse("[atmosphere]\nmode = \"station\"\nfile = \"jz20-2-weather.csv\"\n")
+            .validate(scenes())
+            .unwrap();
+        let text = std::fs::read_to_string(scenes().join("jz20-2-weather.csv")).unwrap();
+        let series = station::parse_weather_csv(&text).unwrap();
+        assert_eq!(
+            a.provides(),
+            ["u_wind", "v_wind", "t_air", "q_air", "cloud"]
+        );
+        let g = bay();
+        let t = WINTER_START_S + 5_000.0;
+        let w = station::interpolate(&series, t);
+        let set = a.fields(&g, t);
+        let u = &set.get("u_wind").unwrap().data;
+        let v = &set.get("v_wind").unwrap().data;
+        for i in 0..g.len() {
+            assert_eq!(u[i].hypot(v[i]), w.wind);
+            assert_eq!(v[i], -w.wind);
+        }
+        assert!(
+            set.get("t_air")
+                .unwrap()
+                .data
+                .iter()
+                .all(|x| *x == w.t_air_c + 273.15)
+        );
+        assert_eq!(
+            a.time_span(),
+            Some((series[0].0, series[series.len() - 1].0))
+        );
+        assert_valid(set);
+        // A westerly.
+        let a = parse(
+            "[atmosphere]\nmode = \"station\"\nfile = \"jz20-2-weather.csv\"\nwind_from_deg = 270\n",
+        )
+        .validate(scenes())
+        .unwrap();
+        let n = a.at(0.0, 0.0, t);
+        assert!((n.u_wind - w.wind).abs() < 1e-12 && n.v_wind.abs() < 1e-12);
+    }
+
+    #[test]
+    fn constant_mode_publishes_radiation_only_when_configured() {
+        let base = "[atmosphere]\nmode = \"constant\"\nwind_east_ms = 3.0\nwind_north_ms = -4.0\n\
+                    t_air_k = 263.15\nq_air_kg_kg = 0.001\ncloud_fraction = 0.3\n";
+        let a = parse(base).validate(scenes()).unwrap();
+        assert!(!a.provides().contains(&"sw_down"));
+        let g = interfaces::testkit::cartesian_grid(3, 2);
+        let set = a.fields(&g, 0.0);
+        assert_eq!(set.get("u_wind").unwrap().data, vec![3.0; 6]);
+        assert_valid(set);
+        let a = parse(&format!(
+            "{base}radiation = true\nsw_down_w_m2 = 100.0\nlw_down_w_m2 = 200.0\n"
+        ))
+        .validate(scenes())
+        .unwrap();
+        assert_eq!(
+            a.provides(),
+            [
+                "u_wind", "v_wind", "t_air", "q_air", "cloud", "sw_down", "lw_down"
+            ]
+        );
+        let set = a.fields(&g, 0.0);
+        assert_eq!(set.get("lw_down").unwrap().data, vec![200.0; 6]);
+        assert_valid(set);
+    }
+
+    #[test]
+    fn config_errors_name_the_field_the_value_and_what_is_allowed() {
+        let base = "[atmosphere]\nmode = \"constant\"\nwind_east_ms = 3.0\nwind_north_ms = -4.0\n\
+                    q_air_kg_kg = 0.001\ncloud_fraction = 0.3\n";
+        let err = |text: &str| match parse(text).validate(scenes()) {
+            Err(ConfigError::Field {
+                field,
+                value,
+                allowed,
+            }) => (field, value, allowed),
+            other => panic!("{other:?}"),
+        };
+        let (f, v, a) = err(&format!("{base}t_air_k = 400.0\n"));
+        assert_eq!((f.as_str(), v.as_str()), ("atmosphere.t_air_k", "400"));
+        assert_eq!(a, "must lie in [180, 330] K");
+        let (f, v, a) = err(base);
+        assert_eq!((f.as_str(), v.as_str()), ("atmosphere.t_air_k", "missing"));
+        assert!(a.contains("required for mode \"constant\""), "{a}");
+        let (f, _, a) = err(&format!(
+            "{base}t_air_k = 263.0\nradiation = true\nsw_down_w_m2 = 1.0\n"
+        ));
+        assert_eq!(f, "atmosphere.lw_down_w_m2");
+        assert!(a.contains("radiation = true"), "{a}");
+        let (f, v, _) = err("[atmosphere]\nmode = \"windy\"\n");
+        assert_eq!((f.as_str(), v.as_str()), ("atmosphere.mode", "\"windy\""));
+        let (f, _, a) = err("[atmosphere]\nmode = \"analytic-winter\"\nt_air_k = 250.0\n");
+        assert_eq!(f, "atmosphere.t_air_k");
+        assert!(a.contains("not used in mode \"analytic-winter\""), "{a}");
+        let (f, v, _) = err("[atmosphere]\nmode = \"analytic-winter\"\ngrid_spacing_deg = 0.0\n");
+        assert_eq!(
+            (f.as_str(), v.as_str()),
+            ("atmosphere.grid_spacing_deg", "0")
+        );
+        // Unknown keys are refused by the parser.
+        #[derive(Debug, Deserialize)]
+        #[allow(dead_code)]
+        struct Scene {
+            atmosphere: AtmosphereConfig,
+        }
+        assert!(toml::from_str::<Scene>("[atmosphere]\nmode = \"constant\"\nwind = 3\n").is_err());
+        // The CSV: a missing file names the key and the path; a bad row the line.
+        match parse("[atmosphere]\nmode = \"station\"\nfile = \"nope.csv\"\n").validate(scenes()) {
+            Err(e @ ConfigError::Read { .. }) => {
+                assert!(
+                    e.to_string().starts_with("atmosphere.file: cannot read"),
+                    "{e}"
+                );
+                assert!(e.to_string().contains("nope.csv"), "{e}");
+            }
+            other => panic!("{other:?}"),
+        }
+        let dir = std::env::temp_dir().join(format!("fm-atmos-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join("w.csv"),
+            "time,wind_m_s,t_air_k,q_air_kg_kg,cloud_fraction\n\
+             2000-01-24T00:00:00Z,5,263,0.001,0.3\n2000-01-24T01:00:00Z,-5,263,0.001,0.3\n",
+        )
+        .unwrap();
+        match parse("[atmosphere]\nmode = \"station\"\nfile = \"w.csv\"\n").validate(&dir) {
+            Err(ConfigError::Csv {
+                path,
+                line,
+                message,
+            }) => {
+                assert_eq!(path, dir.join("w.csv"));
+                assert_eq!(line, 3);
+                assert_eq!(message, "column wind_m_s = -5: must lie in [0, 100] m/s");
+            }
+            other => panic!("{other:?}"),
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

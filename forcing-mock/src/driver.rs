@@ -481,3 +481,104 @@ fn forcing_loop(
         budget,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grids::covering_grid;
+    use interfaces::Field;
+    use interfaces::grid::EARTH_RADIUS_M;
+
+    fn set(grid: &Grid, values: &[(&str, &str, f64)]) -> FieldSet {
+        FieldSet {
+            grid: grid.clone(),
+            fields: values
+                .iter()
+                .map(|&(name, unit, v)| Field {
+                    name: name.into(),
+                    unit: unit.into(),
+                    data: vec![v; grid.len()],
+                })
+                .collect(),
+        }
+    }
+
+    /// Area of the lon/lat box [w, e] × [s, n] (degrees) on the sphere.
+    fn box_area(w: f64, e: f64, s: f64, n: f64) -> f64 {
+        EARTH_RADIUS_M.powi(2)
+            * (e - w).to_radians()
+            * (n.to_radians().sin() - s.to_radians().sin())
+    }
+
+    #[test]
+    fn budget_integrates_a_constant_flux_over_the_analytic_area() {
+        // Nodes 121..122 × 40..41 at 0.25°: the cells tile 120.875..122.125 × 39.875..41.125.
+        let g = covering_grid(121.0, 122.0, 40.0, 41.0, 0.25).unwrap();
+        let fb = set(
+            &g,
+            &[
+                ("ice_concentration", "1", 0.5),
+                ("q_ice_ocean", "W m-2", 10.0),
+                ("fw_flux", "kg m-2 s-1", -1e-4),
+                ("tau_x_ice_ocean", "Pa", 0.1),
+            ],
+        );
+        let mut b = FeedbackBudget::default();
+        for _ in 0..3 {
+            b.add(&fb, None, 3600.0);
+        }
+        let area = box_area(120.875, 122.125, 39.875, 41.125);
+        let rel = |x: f64, y: f64| (x - y).abs() / y.abs();
+        assert_eq!(b.steps, 3);
+        assert!(rel(b.sea_area_m2, area) < 1e-12);
+        let q = b.get("q_ice_ocean").unwrap();
+        assert_eq!(q.integral_unit, Some("J"));
+        assert!(rel(q.integral.unwrap(), 10.0 * area * 3.0 * 3600.0) < 1e-12);
+        assert!(rel(q.mean_sum, 30.0) < 1e-12);
+        let fw = b.get("fw_flux").unwrap();
+        assert_eq!(fw.integral_unit, Some("kg"));
+        assert!(rel(fw.integral.unwrap(), -1e-4 * area * 3.0 * 3600.0) < 1e-12);
+        let n = b.get("ice_concentration").unwrap();
+        assert_eq!((n.integral, n.integral_unit), (None, None));
+        assert!(rel(n.mean_sum, 1.5) < 1e-12);
+        assert_eq!(b.get("tau_x_ice_ocean").unwrap().integral, None);
+
+        // Land on the southern row: it leaves the budget, even where the ice sends values.
+        let (nx, _) = g.shape();
+        let land: Vec<bool> = (0..g.len()).map(|i| i < nx as usize).collect();
+        let mut b = FeedbackBudget::default();
+        b.add(&fb, Some(&land), 600.0);
+        let sea = box_area(120.875, 122.125, 40.125, 41.125);
+        assert!(rel(b.sea_area_m2, sea) < 1e-12);
+        assert!(
+            rel(
+                b.get("q_ice_ocean").unwrap().integral.unwrap(),
+                10.0 * sea * 600.0
+            ) < 1e-12
+        );
+        // The mean is area-weighted: a value only on the (smaller) northern row counts less
+        // than a row of nodes would.
+        let mut north = fb.clone();
+        north.fields[0].data = (0..g.len())
+            .map(|i| if i >= g.len() - nx as usize { 1.0 } else { 0.0 })
+            .collect();
+        let mut b = FeedbackBudget::default();
+        b.add(&north, None, 600.0);
+        let north_row = box_area(120.875, 122.125, 40.875, 41.125);
+        assert!(rel(b.fields[0].mean_sum, north_row / area) < 1e-12);
+        assert!(b.fields[0].mean_sum < 0.2);
+    }
+
+    #[test]
+    fn budgets_of_equal_feedback_are_equal_bits() {
+        let g = interfaces::testkit::bohai_grid();
+        let fb = interfaces::testkit::field_set(Direction::IceToOcean, &g, 5, 7);
+        let run = || {
+            let mut b = FeedbackBudget::default();
+            b.add(&fb, None, 3600.0);
+            b.add(&fb, None, 3600.0);
+            b
+        };
+        assert_eq!(run(), run());
+    }
+}

@@ -385,3 +385,190 @@ pub fn ocean_fields(p: &OceanParams, grid: &Grid, t_s: f64) -> FieldSet {
         fields,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use interfaces::{Body, ComponentName, Message, RunId, codec};
+
+    fn parse(text: &str) -> OceanConfig {
+        #[derive(Deserialize)]
+        struct Scene {
+            ocean: OceanConfig,
+        }
+        toml::from_str::<Scene>(text).unwrap().ocean
+    }
+
+    fn bay() -> Grid {
+        covering_grid(119.5, 122.6, 38.5, 41.2, 1.0 / 30.0).unwrap()
+    }
+
+    fn assert_valid(set: FieldSet) {
+        let msg = Message::new(
+            &RunId::new("t").unwrap(),
+            &ComponentName::ocean(),
+            0,
+            DEFAULT_TIDE_REFERENCE_S,
+            Body::OceanToIce(set),
+        );
+        codec::validate(&msg).unwrap();
+    }
+
+    /// Land: a strip of the grid north-east of the bay head, and every third node elsewhere.
+    fn land_of(o: &Ocean, g: &Grid) -> Vec<bool> {
+        node_lon_lat(g)
+            .iter()
+            .enumerate()
+            .map(|(i, &(lon, lat))| o.axis_distance_m(lon, lat) < 0.0 || i % 3 == 0)
+            .collect()
+    }
+
+    #[test]
+    fn defaults_are_those_of_liaodong_bay_and_fields_validate() {
+        let o = parse("[ocean]\n").validate().unwrap();
+        assert_eq!(o, OceanConfig::default().validate().unwrap());
+        assert_eq!(o.grid_spacing_deg(), 1.0 / 30.0);
+        assert_eq!(
+            o.provides(),
+            ["u_ocean", "v_ocean", "ssh", "q_ocean", "sst", "t_freeze"]
+        );
+        let g = bay();
+        let land = land_of(&o, &g);
+        for k in 0..=48 {
+            let set = o.fields(&g, &land, DEFAULT_TIDE_REFERENCE_S + f64::from(k) * 3600.0);
+            assert_valid(set);
+        }
+        // Elevation amplitude at the head: U sqrt(H/g) for M2 plus K1.
+        let amp = (0.5 + 0.1) * (20.0 / GRAVITY).sqrt();
+        let xi_max = (0..2000)
+            .map(|m| o.tide_at(0.0, f64::from(m) * 97.0).1.abs())
+            .fold(0.0, f64::max);
+        assert!(
+            xi_max <= amp + 1e-12 && xi_max > 0.9 * amp,
+            "{xi_max} {amp}"
+        );
+    }
+
+    #[test]
+    fn every_field_is_zero_on_land_except_the_freezing_point() {
+        let o = OceanConfig::default().validate().unwrap();
+        let g = bay();
+        let land = land_of(&o, &g);
+        let set = o.fields(&g, &land, DEFAULT_TIDE_REFERENCE_S + 7_000.0);
+        for f in &set.fields {
+            for (i, &x) in f.data.iter().enumerate() {
+                match (land[i], f.name.as_str()) {
+                    (_, "t_freeze" | "sst") => assert_eq!(x, 273.15 - 1.73),
+                    (true, _) => assert_eq!(x, 0.0, "{} on land", f.name),
+                    (false, "q_ocean") => assert_eq!(x, 2.0),
+                    _ => {}
+                }
+            }
+        }
+        let u = &set.get("u_ocean").unwrap().data;
+        assert!(u.iter().zip(&land).any(|(x, l)| !l && *x != 0.0));
+    }
+
+    #[test]
+    fn m2_reverses_after_half_a_period() {
+        let o = parse("[ocean]\ntide_k1_amplitude_ms = 0.0\ndrift_north_ms = 0.0\n")
+            .validate()
+            .unwrap();
+        let g = bay();
+        let land = vec![false; g.len()];
+        let t0 = DEFAULT_TIDE_REFERENCE_S + 1234.5;
+        let a = o.fields(&g, &land, t0);
+        let b = o.fields(&g, &land, t0 + M2_PERIOD_S / 2.0);
+        for name in ["u_ocean", "v_ocean", "ssh"] {
+            let (x, y) = (&a.get(name).unwrap().data, &b.get(name).unwrap().data);
+            for i in 0..g.len() {
+                assert!((x[i] + y[i]).abs() < 1e-9, "{name} {} {}", x[i], y[i]);
+            }
+        }
+        // Flood at the reference time: towards the heading (30°), largest a quarter wavelength
+        // from the head, where it equals the amplitude.
+        let quarter = std::f64::consts::FRAC_PI_2 * (GRAVITY * 20.0).sqrt() * M2_PERIOD_S
+            / (2.0 * std::f64::consts::PI);
+        let (flood, xi) = o.tide_at(quarter, DEFAULT_TIDE_REFERENCE_S);
+        assert!(
+            (flood - 0.5).abs() < 1e-12 && xi.abs() < 1e-12,
+            "{flood} {xi}"
+        );
+    }
+
+    #[test]
+    fn elevation_and_current_satisfy_linear_continuity() {
+        // dxi/dt = -H d(u_s)/ds with u_s = -u_flood, by central differences at interior points
+        // of the bay (s from 10 to 250 km, over two days). Central-difference error:
+        // (k ds)^2/6 and (omega dt)^2/6, both < 1e-9 here; tolerance 1e-6 of the scale
+        // H U k = A omega.
+        let o = OceanConfig::default().validate().unwrap();
+        let h = o.depth_m();
+        let (ds, dt) = (50.0, 5.0);
+        let scale = h * 0.5 * o.tides[0].k;
+        let mut worst: f64 = 0.0;
+        for i in 0..25 {
+            let s = 10_000.0 + f64::from(i) * 10_000.0;
+            for k in 0..48 {
+                let t = DEFAULT_TIDE_REFERENCE_S + f64::from(k) * 3600.0 + 321.0;
+                let dxi_dt = (o.tide_at(s, t + dt).1 - o.tide_at(s, t - dt).1) / (2.0 * dt);
+                let du_s_ds = (-o.tide_at(s + ds, t).0 + o.tide_at(s - ds, t).0) / (2.0 * ds);
+                worst = worst.max((dxi_dt + h * du_s_ds).abs() / scale);
+            }
+        }
+        assert!(worst < 1e-6, "continuity residual {worst:e} of the scale");
+        // And the grid fields carry the same tide: the along-heading current of a node is the
+        // flood at its axis distance (drift removed).
+        let g = bay();
+        let land = vec![false; g.len()];
+        let t = DEFAULT_TIDE_REFERENCE_S + 3000.0;
+        let set = o.fields(&g, &land, t);
+        let (u, v) = (
+            &set.get("u_ocean").unwrap().data,
+            &set.get("v_ocean").unwrap().data,
+        );
+        let ssh = &set.get("ssh").unwrap().data;
+        let (sh, ch) = 30f64.to_radians().sin_cos();
+        for (i, (lon, lat)) in node_lon_lat(&g).into_iter().enumerate().step_by(97) {
+            let (flood, xi) = o.tide_at(o.axis_distance_m(lon, lat), t);
+            let along = u[i] * sh + (v[i] + 0.02) * ch;
+            assert!((along - flood).abs() < 1e-12 && ssh[i] == xi);
+        }
+        // The slope is not zero: the tilt force exists.
+        assert!(ssh.iter().any(|x| (x - ssh[0]).abs() > 1e-3));
+    }
+
+    #[test]
+    fn config_errors_name_the_field_the_value_and_what_is_allowed() {
+        let err = |text: &str| match parse(text).validate() {
+            Err(ConfigError::Field {
+                field,
+                value,
+                allowed,
+            }) => (field, value, allowed),
+            other => panic!("{other:?}"),
+        };
+        let (f, v, a) = err("[ocean]\ntide_m2_amplitude_ms = 3.0\n");
+        assert_eq!(
+            (f.as_str(), v.as_str()),
+            ("ocean.tide_m2_amplitude_ms", "3")
+        );
+        assert_eq!(a, "must lie in [0, 2] m/s");
+        let (f, _, a) = err("[ocean]\nfreezing_point_k = -1.73\n");
+        assert_eq!(
+            (f.as_str(), a.as_str()),
+            ("ocean.freezing_point_k", "must lie in [250, 275] K")
+        );
+        let (f, v, _) = err("[ocean]\ndepth_m = nan\n");
+        assert_eq!((f.as_str(), v.as_str()), ("ocean.depth_m", "NaN"));
+        let (f, _, a) = err("[ocean]\ntide_reference_utc = \"yesterday\"\n");
+        assert_eq!(f, "ocean.tide_reference_utc");
+        assert!(a.contains("is not a UTC time"), "{a}");
+        #[derive(Debug, Deserialize)]
+        #[allow(dead_code)]
+        struct Scene {
+            ocean: OceanConfig,
+        }
+        assert!(toml::from_str::<Scene>("[ocean]\ntide_period_s = 1.0\n").is_err());
+    }
+}
