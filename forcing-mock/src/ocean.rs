@@ -85,6 +85,12 @@ pub struct OceanConfig {
     pub bay_head_lon: Option<f64>,
     /// Latitude of the bay head, degrees north (default 40.9).
     pub bay_head_lat: Option<f64>,
+    /// Distance seaward of the bay head along the axis within which the surface water is at
+    /// its freezing point, km (default 110: about the 39.9°N ice edge of the default scene).
+    pub sst_freezing_distance_km: Option<f64>,
+    /// Rise of the sea-surface temperature above the freezing point per 100 km beyond that
+    /// distance, K (default 1.0; 0 keeps the whole sea at the freezing point).
+    pub sst_rise_k_per_100km: Option<f64>,
 }
 
 /// One tidal constituent.
@@ -108,6 +114,8 @@ pub struct Ocean {
     freezing_point_k: f64,
     depth_m: f64,
     head: (f64, f64),
+    sst_freezing_m: f64,
+    sst_rise_k_per_m: f64,
 }
 
 impl OceanConfig {
@@ -193,6 +201,20 @@ impl OceanConfig {
             (-89.0, 89.0),
             "degrees north",
         )?;
+        let sst_freezing_km = key(
+            "sst_freezing_distance_km",
+            self.sst_freezing_distance_km,
+            110.0,
+            (0.0, 1e4),
+            "km",
+        )?;
+        let sst_rise = key(
+            "sst_rise_k_per_100km",
+            self.sst_rise_k_per_100km,
+            1.0,
+            (0.0, 20.0),
+            "K per 100 km",
+        )?;
         let c = (GRAVITY * depth_m).sqrt();
         let constituent = |amplitude_ms: f64, period: f64, phase_deg: f64| {
             let omega = 2.0 * std::f64::consts::PI / period;
@@ -216,6 +238,8 @@ impl OceanConfig {
             freezing_point_k,
             depth_m,
             head: (lon, lat),
+            sst_freezing_m: sst_freezing_km * 1e3,
+            sst_rise_k_per_m: sst_rise / 1e5,
         })
     }
 }
@@ -287,12 +311,16 @@ impl Ocean {
         );
         let n = grid.len();
         let (mut u, mut v, mut ssh) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut sst = vec![self.freezing_point_k; n];
         let (sin_h, cos_h) = self.heading_rad.sin_cos();
         for (i, (lon, lat)) in node_lon_lat(grid).into_iter().enumerate() {
             if land[i] {
                 continue;
             }
-            let (flood, xi) = self.tide_at(self.axis_distance_m(lon, lat), t_s);
+            let s_m = self.axis_distance_m(lon, lat);
+            sst[i] = self.freezing_point_k
+                + self.sst_rise_k_per_m * (s_m - self.sst_freezing_m).max(0.0);
+            let (flood, xi) = self.tide_at(s_m, t_s);
             u[i] = self.drift.0 + flood * sin_h;
             v[i] = self.drift.1 + flood * cos_h;
             ssh[i] = xi;
@@ -307,7 +335,8 @@ impl Ocean {
                     "v_ocean" => std::mem::take(&mut v),
                     "ssh" => std::mem::take(&mut ssh),
                     "q_ocean" => sea(self.heat_flux_w_m2),
-                    // t_freeze, sst: the freezing point everywhere.
+                    "sst" => std::mem::take(&mut sst),
+                    // t_freeze: the freezing point everywhere.
                     _ => vec![self.freezing_point_k; n],
                 },
             })

@@ -7,8 +7,8 @@
 pub mod app;
 pub mod coupling;
 pub mod driver;
-pub mod model;
 pub mod dynamics;
+pub mod model;
 pub mod output;
 pub mod pipeline;
 pub mod scene;

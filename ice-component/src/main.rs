@@ -13,8 +13,8 @@ use ice_component::app::coupled::{
 };
 use ice_component::app::coupled_run::{default_scene, launch, run_ice_role};
 use ice_component::app::forcing_roles::run_role;
-use ice_component::coupling::peers::Role;
 use ice_component::app::scene_run::{OutChoice, check_scene, run_scene};
+use ice_component::coupling::peers::Role;
 use interfaces::{Backend, RunId};
 
 #[derive(Parser, Debug)]
@@ -142,17 +142,6 @@ impl Plan {
             interval_s: self.interval.unwrap_or(DEFAULT_INTERVAL_S),
         }
     }
-
-    fn given(&self) -> Vec<&'static str> {
-        let mut v = Vec::new();
-        if self.steps.is_some() {
-            v.push("--steps");
-        }
-        if self.interval.is_some() {
-            v.push("--interval");
-        }
-        v
-    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -279,7 +268,12 @@ fn main() -> Result<()> {
             force,
             steps,
             bus,
-        } => run_ice_role(&scene, &bus.choice()?, &OutChoice { dir: out, force }, steps),
+        } => run_ice_role(
+            &scene,
+            &bus.choice()?,
+            &OutChoice { dir: out, force },
+            steps,
+        ),
         Cmd::Ice {
             scene: None,
             out,

@@ -156,9 +156,15 @@ pub fn launch(path: &Path, bus: &BusChoice, out: &OutChoice, steps: Option<u64>)
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let limit = bus.timeout * 2 + bus.timeout.saturating_mul(scene.steps().min(u32::MAX as u64) as u32);
+    let limit = bus.timeout * 2
+        + bus
+            .timeout
+            .saturating_mul(scene.steps().min(u32::MAX as u64) as u32);
     watch(&mut procs, limit)?;
-    eprintln!("seaice run: finished in {:.2} s", t0.elapsed().as_secs_f64());
+    eprintln!(
+        "seaice run: finished in {:.2} s",
+        t0.elapsed().as_secs_f64()
+    );
     Ok(())
 }
 
@@ -200,14 +206,20 @@ fn launch_threads(
                 first_err.get_or_insert(e.context(format!("the {}", p.role.subcommand())));
             }
             Err(_) => {
-                first_err.get_or_insert(anyhow::anyhow!("the {} thread panicked", p.role.subcommand()));
+                first_err.get_or_insert(anyhow::anyhow!(
+                    "the {} thread panicked",
+                    p.role.subcommand()
+                ));
             }
         }
     }
     match first_err {
         Some(e) => Err(e),
         None => {
-            eprintln!("seaice run: finished in {:.2} s", t0.elapsed().as_secs_f64());
+            eprintln!(
+                "seaice run: finished in {:.2} s",
+                t0.elapsed().as_secs_f64()
+            );
             Ok(())
         }
     }
@@ -286,8 +298,13 @@ impl Outputs<'_> {
 
 impl Observer for Outputs<'_> {
     fn start(&mut self, model: &IceModel, t0: f64) -> Result<(), String> {
-        self.snaps
-            .push(snapshot(self.scene, model, t0, 0.0, self.scene.write_particles));
+        self.snaps.push(snapshot(
+            self.scene,
+            model,
+            t0,
+            0.0,
+            self.scene.write_particles,
+        ));
         if let Some(r) = self.station_record(model, t0) {
             self.station.push(r);
         }
@@ -314,16 +331,24 @@ impl Observer for Outputs<'_> {
         let since = t1 - s.start_s;
         let per = (s.output_interval_s / s.coupling_interval_s).round() as u64;
         if (k + 1) % per == 0 || k + 1 == s.steps() {
-            self.snaps
-                .push(snapshot(s, model, t1, s.coupling_interval_s, s.write_particles));
+            self.snaps.push(snapshot(
+                s,
+                model,
+                t1,
+                s.coupling_interval_s,
+                s.write_particles,
+            ));
         }
         if let Some(r) = self.station_record(model, t1) {
             self.station.push(r);
         }
         let rate = since / 3600.0 / self.wall.elapsed().as_secs_f64().max(1e-9);
         self.bar.set_position(k + 1);
-        self.bar
-            .set_message(format!("{} · {rate:.1} model h/s · {} particles", format_utc(t1), report.particles));
+        self.bar.set_message(format!(
+            "{} · {rate:.1} model h/s · {} particles",
+            format_utc(t1),
+            report.particles
+        ));
         Ok(())
     }
 }
@@ -350,15 +375,23 @@ fn write_outputs(out: &RunOutput, o: &Outputs<'_>, model: &IceModel) -> Result<V
         })
         .collect();
     if !picks.is_empty() {
-        staged.push(write_fig2(&out.staged("fig2-thickness-velocity.png"), scene, &picks)?);
+        staged.push(write_fig2(
+            &out.staged("fig2-thickness-velocity.png"),
+            scene,
+            &picks,
+        )?);
     }
     if let Some(st) = &scene.station
         && o.station.len() >= 2
     {
-        let stem = st.name.to_lowercase().replace(|c: char| !c.is_ascii_alphanumeric(), "");
+        let stem = st
+            .name
+            .to_lowercase()
+            .replace(|c: char| !c.is_ascii_alphanumeric(), "");
         let csv = out.staged(&format!("station-{stem}.csv"));
         {
-            let f = std::fs::File::create(&csv).with_context(|| format!("creating {}", csv.display()))?;
+            let f = std::fs::File::create(&csv)
+                .with_context(|| format!("creating {}", csv.display()))?;
             let mut w = std::io::BufWriter::new(f);
             crate::output::csv::write_column_csv(&mut w, &o.station, scene.thermo.layers)
                 .and_then(|()| w.flush())
@@ -397,9 +430,16 @@ fn write_outputs(out: &RunOutput, o: &Outputs<'_>, model: &IceModel) -> Result<V
         staged.push(nc);
         let dir = out.staging().join(format!("station-{stem}"));
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        for f in crate::output::figures::write_column_figures(&dir, &o.station, scene.thermo.emissivity_ice)? {
+        for f in crate::output::figures::write_column_figures(
+            &dir,
+            &o.station,
+            scene.thermo.emissivity_ice,
+        )? {
             // Flatten into the folder: station-<name>-fig3-….png
-            let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = f
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
             let to = out.staged(&format!("station-{stem}-{name}"));
             std::fs::rename(&f, &to).with_context(|| format!("moving {}", f.display()))?;
             staged.push(to);
@@ -407,7 +447,8 @@ fn write_outputs(out: &RunOutput, o: &Outputs<'_>, model: &IceModel) -> Result<V
         let _ = std::fs::remove_dir(&dir);
     }
     let budget = out.staged("budget.json");
-    std::fs::write(&budget, budget_json(o, model) + "\n").with_context(|| format!("writing {}", budget.display()))?;
+    std::fs::write(&budget, budget_json(o, model) + "\n")
+        .with_context(|| format!("writing {}", budget.display()))?;
     staged.push(budget);
     Ok(staged)
 }
@@ -453,7 +494,10 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
         ("new ice", secs(m.new_ice)),
         ("regridding", secs(t.regrid)),
         ("coupling: send (encode + transport)", secs(t.send)),
-        ("coupling: receive (wait + transport + decode)", secs(t.receive)),
+        (
+            "coupling: receive (wait + transport + decode)",
+            secs(t.receive),
+        ),
         ("output (snapshots, files)", secs(t.output) + out_s),
     ];
     println!(
@@ -467,7 +511,12 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
         println!("  {name:<46} {v:8.3} s  {:5.1} %", pct(v));
     }
     let accounted: f64 = rows.iter().map(|r| r.1).sum();
-    println!("  {:<46} {:8.3} s  {:5.1} %", "other (start-up, handshakes)", (wall - accounted).max(0.0), pct((wall - accounted).max(0.0)));
+    println!(
+        "  {:<46} {:8.3} s  {:5.1} %",
+        "other (start-up, handshakes)",
+        (wall - accounted).max(0.0),
+        pct((wall - accounted).max(0.0))
+    );
     println!(
         "  coupling in all: {coupling:.3} s = {:.2} % of the wall time; {:.1} MB in, {:.1} MB out",
         pct(coupling),
@@ -507,14 +556,25 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
 }
 
 /// `seaice ice --scene SCENE`: the ice of a coupled scene, its outputs in `out`.
-pub fn run_ice_role(path: &Path, bus: &BusChoice, out: &OutChoice, steps: Option<u64>) -> Result<()> {
+pub fn run_ice_role(
+    path: &Path,
+    bus: &BusChoice,
+    out: &OutChoice,
+    steps: Option<u64>,
+) -> Result<()> {
     let scene = load(path, steps)?;
     let mut model = build_model(&scene)?;
     let dir = out.dir.clone().unwrap_or_else(|| fresh_out(path));
     let mut output = RunOutput::create(
         &dir,
         out.force,
-        Manifest::start(path, &scene.name, "coupled", scene.start_s, scene.start_s + scene.duration_s),
+        Manifest::start(
+            path,
+            &scene.name,
+            "coupled",
+            scene.start_s,
+            scene.start_s + scene.duration_s,
+        ),
     )?;
     interfaces::signals::install();
     let mut t = bus.open(ComponentName::ice())?;
@@ -558,4 +618,66 @@ pub fn run_ice_role(path: &Path, bus: &BusChoice, out: &OutChoice, steps: Option
         Err(e) => Some(e.to_string()),
     };
     finish(output, obs.reached_s, reason, &written)
+}
+
+/// `seaice check` of a coupled scene: what it models, which processes it starts and which
+/// fields it asks of each, the grids, and the dynamics' time-step limits at the start.
+pub fn check_coupled(path: &Path) -> Result<()> {
+    let scene = load(path, None)?;
+    super::forcing_roles::validate_peers(&scene)?;
+    let s = &scene.settings;
+    println!("{}: {} (coupled scene)", path.display(), scene.name);
+    let physics: Vec<&str> = [
+        (s.dynamics, "SPH dynamics"),
+        (s.thermodynamics, "column thermodynamics"),
+        (s.new_ice.enabled, "new ice in open water"),
+    ]
+    .iter()
+    .filter(|p| p.0)
+    .map(|p| p.1)
+    .collect();
+    println!(
+        "  models: {}; {} particles of {} m, {} layers per column, {} open-water nodes",
+        physics.join(", "),
+        scene.particles.len(),
+        s.spacing_m,
+        scene.thermo.layers,
+        scene.nodes.x.len()
+    );
+    println!(
+        "  time: {} for {} h, dt {} s, thermodynamics every {} s, coupling every {} s, output every {} s",
+        format_utc(scene.start_s),
+        scene.duration_s / 3600.0,
+        s.dt_s,
+        s.thermo_dt_s,
+        scene.coupling_interval_s,
+        scene.output_interval_s
+    );
+    println!("  processes: ice");
+    for need in needs(s) {
+        let g = super::forcing_roles::grid_of(&scene, need.role)?;
+        let (nx, ny) = g.shape();
+        println!(
+            "  processes: {} on a {nx}×{ny} grid; the ice asks it for {}",
+            need.role.subcommand(),
+            need.fields.join(", ")
+        );
+    }
+    if let Some(q) = s.ocean_heat_flux {
+        println!("  ocean heat flux: {q} W/m² from the scene (no ocean field)");
+    }
+    if s.dynamics {
+        let lim = crate::dynamics::timestep::limits(
+            &scene.dyn_params,
+            &scene.particles,
+            scene.domain.mask.as_ref().map(|m| m.cell()),
+        );
+        let (name, max_dt) = lim.governing();
+        println!(
+            "  dynamics step {} s against the limits at rest: the {name} limit is {max_dt:.3} s{}",
+            s.dt_s,
+            if max_dt < s.dt_s { " (sub-cycled)" } else { "" }
+        );
+    }
+    Ok(())
 }

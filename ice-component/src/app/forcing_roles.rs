@@ -32,7 +32,11 @@ fn scene_error(scene: &CoupledScene, e: forcing_mock::config::ConfigError) -> Sc
             value,
             allowed,
         },
-        C::Csv { path, line, message } => SceneError::Csv {
+        C::Csv {
+            path,
+            line,
+            message,
+        } => SceneError::Csv {
             path,
             line,
             message,
@@ -52,10 +56,12 @@ fn table<T: serde::de::DeserializeOwned>(
     t: Option<&toml::Table>,
 ) -> Result<T, SceneError> {
     let value = toml::Value::Table(t.cloned().unwrap_or_default());
-    value.try_into().map_err(|e: toml::de::Error| SceneError::Toml {
-        path: scene.path.clone(),
-        message: format!("[{name}]: {e}"),
-    })
+    value
+        .try_into()
+        .map_err(|e: toml::de::Error| SceneError::Toml {
+            path: scene.path.clone(),
+            message: format!("[{name}]: {e}"),
+        })
 }
 
 /// The scene's atmosphere, validated.
@@ -136,9 +142,13 @@ pub fn run_role(role: Role, path: &Path, bus: &BusChoice, steps: Option<u64>) ->
                 .into_iter()
                 .map(|(lon, lat)| scene.is_land(lon, lat))
                 .collect();
-            run_forcing_process(t.as_mut(), &plan, &ocean.provides(), Some(&land), &mut |t_s, _| {
-                ocean.fields(&grid, &land, t_s)
-            })
+            run_forcing_process(
+                t.as_mut(),
+                &plan,
+                &ocean.provides(),
+                Some(&land),
+                &mut |t_s, _| ocean.fields(&grid, &land, t_s),
+            )
         }
     }
     .with_context(|| format!("the {}", role.subcommand()))?;

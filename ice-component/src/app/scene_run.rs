@@ -45,6 +45,7 @@ pub fn run_scene(path: &Path, out: &OutChoice) -> Result<()> {
 pub fn check_scene(path: &Path) -> Result<()> {
     match crate::scene::scene_kind(path)?.as_str() {
         "dynamics" => check_dynamics_scene(path),
+        "coupled" => super::coupled_run::check_coupled(path),
         _ => check_column_scene(path),
     }
 }

@@ -24,8 +24,8 @@ use interfaces::transport::{
     wait_until_gone,
 };
 use interfaces::{
-    Body, ComponentName, Control, Field, FieldSet, FieldSpec, Grid, Handshake, Message,
-    PeerState, Publisher, Stream, Subscriber, Topic, Transport, TransportError, catalogue,
+    Body, ComponentName, Control, Field, FieldSet, FieldSpec, Grid, Handshake, Message, PeerState,
+    Publisher, Stream, Subscriber, Topic, Transport, TransportError, catalogue,
 };
 
 use super::peers::{PeerNeed, Role, needs};
@@ -256,7 +256,9 @@ pub fn run_coupled_ice(
         to_atmosphere: t.publisher(&Topic::new(&run, &ice, Stream::ToAtmosphere))?,
     };
     let mut at = (0u64, scene.start_s);
-    let result = coupled_loop(t, scene, model, observer, timeout, &mut peers, &mut pubs, &mut at);
+    let result = coupled_loop(
+        t, scene, model, observer, timeout, &mut peers, &mut pubs, &mut at,
+    );
     if let Err(e) = &result
         && publish_abort(&mut *pubs.control, at.0, at.1, &e.to_string())
     {
@@ -319,7 +321,10 @@ fn check_handshake(
     if hs.end_time_s < end - tol {
         return Err(schedule_err("end_time_s", hs.end_time_s, end));
     }
-    let grid = hs.grid.as_ref().ok_or_else(|| CoupledError::NoGrid(name.clone()))?;
+    let grid = hs
+        .grid
+        .as_ref()
+        .ok_or_else(|| CoupledError::NoGrid(name.clone()))?;
     // Ocean fields count on sea nodes only; the atmosphere's everywhere.
     let valid = |lon: f64, lat: f64| match peer.need.role {
         Role::Ocean => !scene.is_land(lon, lat),
@@ -433,7 +438,11 @@ fn coupled_loop(
             let Some((_, set)) = msg.body.field_set() else {
                 unreachable!("check_step_message checks for fields")
             };
-            times.bytes_in += set.fields.iter().map(|f| 8 * f.data.len() as u64).sum::<u64>();
+            times.bytes_in += set
+                .fields
+                .iter()
+                .map(|f| 8 * f.data.len() as u64)
+                .sum::<u64>();
             let clock = Instant::now();
             let g = peer.grid.as_ref().expect("handshake checked");
             match peer.need.role {
@@ -444,6 +453,9 @@ fn coupled_loop(
                     o.ssh = g.field(set, "ssh", 3);
                     if peer.need.fields.contains(&"q_ocean") {
                         o.q_ocean = g.field(set, "q_ocean", 3);
+                    }
+                    if peer.need.fields.contains(&"sst") {
+                        o.sst = g.field(set, "sst", 3);
                     }
                 }
                 Role::Atmosphere => {
@@ -459,6 +471,7 @@ fn coupled_loop(
             }
             times.regrid += clock.elapsed();
         }
+        forcing.seal();
         let clock = Instant::now();
         let report = model.step(&forcing, t_k, t_next)?;
         times.model += clock.elapsed();
@@ -466,7 +479,11 @@ fn coupled_loop(
             let clock = Instant::now();
             let set = feedback(model, &forcing, peer, scene.coupling_interval_s);
             times.regrid += clock.elapsed();
-            times.bytes_out += set.fields.iter().map(|f| 8 * f.data.len() as u64).sum::<u64>();
+            times.bytes_out += set
+                .fields
+                .iter()
+                .map(|f| 8 * f.data.len() as u64)
+                .sum::<u64>();
             let clock = Instant::now();
             let publisher = match peer.need.role {
                 Role::Ocean => &mut pubs.to_ocean,
@@ -612,7 +629,13 @@ fn feedback(model: &IceModel, forcing: &Forcing, peer: &Peer, interval_s: f64) -
         .map(|a| (a / dep.cell_area).clamp(0.0, 1.0))
         .collect();
     let d = &model.diag;
-    let mean = |k: usize, v: f64| if d[k].seconds > 0.0 { v / interval_s } else { 0.0 };
+    let mean = |k: usize, v: f64| {
+        if d[k].seconds > 0.0 {
+            v / interval_s
+        } else {
+            0.0
+        }
+    };
     let role = peer.need.role;
     let dir = role.feedback();
     let t_f = model.thermo.base_temperature + KELVIN;
@@ -620,7 +643,13 @@ fn feedback(model: &IceModel, forcing: &Forcing, peer: &Peer, interval_s: f64) -
         let s = dep.sum(|k| area[k] * q(k));
         s.iter()
             .zip(&ice_area)
-            .map(|(s, a)| if *a > 1e-9 * dep.cell_area { s / a } else { empty })
+            .map(|(s, a)| {
+                if *a > 1e-9 * dep.cell_area {
+                    s / a
+                } else {
+                    empty
+                }
+            })
             .collect()
     };
     let values = |name: &str| -> Vec<f64> {
@@ -630,7 +659,9 @@ fn feedback(model: &IceModel, forcing: &Forcing, peer: &Peer, interval_s: f64) -
                 let c = model.dynamics.params.rho_water * model.dynamics.params.c_water;
                 let axis = usize::from(name == "tau_y_ice_ocean");
                 per_cell(dep.sum(|k| {
-                    let w = forcing.sample(p.x[k], p.y[k], 0.0).map_or([0.0; 2], |s| s.current);
+                    let w = forcing
+                        .sample(p.x[k], p.y[k], 0.0)
+                        .map_or([0.0; 2], |s| s.current);
                     let (du, dv) = (p.u[k] - w[0], p.v[k] - w[1]);
                     let s = du.hypot(dv);
                     area[k] * c * s * [du, dv][axis]
@@ -656,7 +687,8 @@ fn feedback(model: &IceModel, forcing: &Forcing, peer: &Peer, interval_s: f64) -
             (Role::Atmosphere, "q_sensible_up") => over_ice(&|k| mean(k, d[k].sensible_up), 0.0),
             (Role::Atmosphere, "q_latent_up") => over_ice(&|k| mean(k, d[k].latent_up), 0.0),
             (Role::Atmosphere, "lw_up") => {
-                let open = model.thermo.emissivity_ice * model.thermo.stefan_boltzmann * t_f.powi(4);
+                let open =
+                    model.thermo.emissivity_ice * model.thermo.stefan_boltzmann * t_f.powi(4);
                 over_ice(
                     &|k| {
                         if d[k].seconds > 0.0 {

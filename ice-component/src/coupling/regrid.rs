@@ -16,8 +16,8 @@ use interfaces::{FieldSet, Grid};
 use crate::dynamics::forcing::GridField;
 use crate::dynamics::geo::LocalProjection;
 use crate::sph::Kernel;
-use crate::sph::interpolate::Grid2;
 use crate::sph::Particles;
+use crate::sph::interpolate::Grid2;
 
 /// Why a grid cannot be used.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -205,9 +205,13 @@ impl Deposit {
             let (x, y, h) = (p.x[k], p.y[k], p.sml[k]);
             let reach = support * h;
             let i0 = ((x - reach - gp.x0) / gp.dx).ceil().max(0.0) as usize;
-            let i1 = ((x + reach - gp.x0) / gp.dx).floor().min(gp.nx as f64 - 1.0);
+            let i1 = ((x + reach - gp.x0) / gp.dx)
+                .floor()
+                .min(gp.nx as f64 - 1.0);
             let j0 = ((y - reach - gp.y0) / gp.dy).ceil().max(0.0) as usize;
-            let j1 = ((y + reach - gp.y0) / gp.dy).floor().min(gp.ny as f64 - 1.0);
+            let j1 = ((y + reach - gp.y0) / gp.dy)
+                .floor()
+                .min(gp.ny as f64 - 1.0);
             let first = d.node.len();
             let mut sum = 0.0;
             if i1 >= 0.0 && j1 >= 0.0 {

@@ -74,11 +74,24 @@ pub struct GridField {
     pub valid: Vec<bool>,
 }
 
+/// The bilinear stencil of a point on a grid: the valid nodes among the four around it with
+/// their weights and the weights' derivatives (shared by every field on the same grid with the
+/// same valid nodes).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stencil {
+    nodes: [usize; 4],
+    w: [f64; 4],
+    dwx: [f64; 4],
+    dwy: [f64; 4],
+    n: usize,
+    wsum: f64,
+    gw: [f64; 2],
+}
+
 impl GridField {
-    /// Bilinear interpolation using only valid nodes (their weights renormalised); `None` when
-    /// none of the four surrounding nodes is valid or the point is outside the grid. Also
-    /// returns the gradient of the interpolant (per metre).
-    pub fn bilinear(&self, x: f64, y: f64) -> Option<(f64, [f64; 2])> {
+    /// The stencil of (x, y): `None` when none of the four surrounding nodes is valid or the
+    /// point is outside the grid.
+    pub fn stencil(&self, x: f64, y: f64) -> Option<Stencil> {
         let g = &self.grid;
         let fx = (x - g.x0) / g.dx;
         let fy = (y - g.y0) / g.dy;
@@ -88,9 +101,7 @@ impl GridField {
         let i = (fx.floor() as usize).min(g.nx.saturating_sub(2));
         let j = (fy.floor() as usize).min(g.ny.saturating_sub(2));
         let (a, b) = (fx - i as f64, fy - j as f64);
-        let mut sum = 0.0;
-        let mut wsum = 0.0;
-        let (mut gx, mut gy, mut gw_x, mut gw_y) = (0.0, 0.0, 0.0, 0.0);
+        let mut s = Stencil::default();
         for (di, dj) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
             let (ii, jj) = ((i + di).min(g.nx - 1), (j + dj).min(g.ny - 1));
             let k = jj * g.nx + ii;
@@ -101,20 +112,46 @@ impl GridField {
             let wy = if dj == 0 { 1.0 - b } else { b };
             let dwx = if di == 0 { -1.0 } else { 1.0 } / g.dx * wy;
             let dwy = if dj == 0 { -1.0 } else { 1.0 } / g.dy * wx;
-            sum += wx * wy * self.values[k];
-            wsum += wx * wy;
-            gx += dwx * self.values[k];
-            gy += dwy * self.values[k];
-            gw_x += dwx;
-            gw_y += dwy;
+            s.nodes[s.n] = k;
+            s.w[s.n] = wx * wy;
+            s.dwx[s.n] = dwx;
+            s.dwy[s.n] = dwy;
+            s.wsum += wx * wy;
+            s.gw[0] += dwx;
+            s.gw[1] += dwy;
+            s.n += 1;
         }
-        if wsum <= 1e-12 {
-            return None;
+        (s.wsum > 1e-12).then_some(s)
+    }
+
+    /// The interpolant and its gradient (per metre) with a stencil of this field's grid.
+    #[inline]
+    pub fn apply(&self, s: &Stencil) -> (f64, [f64; 2]) {
+        let (mut sum, mut gx, mut gy) = (0.0, 0.0, 0.0);
+        for q in 0..s.n {
+            let v = self.values[s.nodes[q]];
+            sum += s.w[q] * v;
+            gx += s.dwx[q] * v;
+            gy += s.dwy[q] * v;
         }
-        let f = sum / wsum;
+        let f = sum / s.wsum;
         // Gradient of sum/wsum.
-        let grad = [(gx - f * gw_x) / wsum, (gy - f * gw_y) / wsum];
-        Some((f, grad))
+        (
+            f,
+            [(gx - f * s.gw[0]) / s.wsum, (gy - f * s.gw[1]) / s.wsum],
+        )
+    }
+
+    /// Bilinear interpolation using only valid nodes (their weights renormalised); `None` when
+    /// none of the four surrounding nodes is valid or the point is outside the grid. Also
+    /// returns the gradient of the interpolant (per metre).
+    pub fn bilinear(&self, x: f64, y: f64) -> Option<(f64, [f64; 2])> {
+        self.stencil(x, y).map(|s| self.apply(&s))
+    }
+
+    /// True if `other` has the same grid and valid nodes (so one stencil serves both).
+    pub fn same_support(&self, other: &GridField) -> bool {
+        self.grid == other.grid && self.valid == other.valid
     }
 }
 

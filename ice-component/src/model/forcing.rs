@@ -41,6 +41,8 @@ pub struct OceanFields {
     pub ssh: Option<GridField>,
     /// Ocean heat flux into the ice base, W/m².
     pub q_ocean: Option<GridField>,
+    /// Sea-surface temperature, K (new ice forms only where it is at the freezing point).
+    pub sst: Option<GridField>,
 }
 
 /// All forcing of one interval.
@@ -50,6 +52,11 @@ pub struct Forcing {
     pub atmosphere: AtmosphereFields,
     /// Ocean.
     pub ocean: OceanFields,
+    /// Set by [`Forcing::seal`]: the wind components share one grid and valid nodes.
+    wind_shared: bool,
+    /// Set by [`Forcing::seal`]: the current components and the elevation share one grid and
+    /// valid nodes.
+    ocean_shared: bool,
 }
 
 fn at(f: &Option<GridField>, x: f64, y: f64) -> Result<Option<f64>, ()> {
@@ -78,6 +85,16 @@ pub enum SampleError {
 }
 
 impl Forcing {
+    /// Notes which fields share a stencil, so the dynamics computes it once per field group
+    /// (the same bits either way). Call after setting the fields.
+    pub fn seal(&mut self) {
+        let a = &self.atmosphere;
+        self.wind_shared =
+            matches!((&a.wind_u, &a.wind_v), (Some(u), Some(v)) if u.same_support(v));
+        let o = &self.ocean;
+        self.ocean_shared = matches!((&o.u, &o.v, &o.ssh), (Some(u), Some(v), Some(e)) if u.same_support(v) && u.same_support(e));
+    }
+
     /// Column forcing at (x, y) m, (lon, lat) degrees and time `t_s` (s since 1970 UTC).
     /// `ocean_heat_flux` is the scene's value used when the ocean gives none.
     pub fn column_at(
@@ -116,6 +133,19 @@ impl Forcing {
 
 impl DynForcing for Forcing {
     fn sample(&self, x: f64, y: f64, _t: f64) -> Option<Sample> {
+        if self.wind_shared && self.ocean_shared {
+            let a = &self.atmosphere;
+            let (wu, wv) = (a.wind_u.as_ref()?, a.wind_v.as_ref()?);
+            let sw = wu.stencil(x, y)?;
+            let o = &self.ocean;
+            let (cu, cv, e) = (o.u.as_ref()?, o.v.as_ref()?, o.ssh.as_ref()?);
+            let so = cu.stencil(x, y)?;
+            return Some(Sample {
+                wind: [wu.apply(&sw).0, wv.apply(&sw).0],
+                current: [cu.apply(&so).0, cv.apply(&so).0],
+                slope: e.apply(&so).1,
+            });
+        }
         let pair = |u: &Option<GridField>, v: &Option<GridField>| -> Option<[f64; 2]> {
             Some([
                 at(u, x, y).ok()?.unwrap_or(0.0),

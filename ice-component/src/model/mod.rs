@@ -71,7 +71,9 @@ pub enum ModelError {
         source: DynError,
     },
     /// A column step failed.
-    #[error("column of particle {particle} (lon {lon:.4}, lat {lat:.4}) at t = {time_s} s: {source}")]
+    #[error(
+        "column of particle {particle} (lon {lon:.4}, lat {lat:.4}) at t = {time_s} s: {source}"
+    )]
     Column {
         /// Particle index.
         particle: usize,
@@ -105,7 +107,9 @@ pub enum ModelError {
         dt: f64,
     },
     /// A column step did not conserve energy.
-    #[error("column of particle {particle} at t = {time_s} s: energy residual {residual:e} W/m² exceeds {MAX_ENERGY_RESIDUAL:e} W/m²")]
+    #[error(
+        "column of particle {particle} at t = {time_s} s: energy residual {residual:e} W/m² exceeds {MAX_ENERGY_RESIDUAL:e} W/m²"
+    )]
     Energy {
         /// Particle.
         particle: usize,
@@ -298,7 +302,9 @@ impl IceModel {
         let (thermo_on, dyn_on) = (s.thermodynamics, s.dynamics);
         let thermo_dt = per_thermo as f64 * dt;
         let mut rep = IntervalReport::default();
-        self.diag.iter_mut().for_each(|d| *d = ParticleDiag::default());
+        self.diag
+            .iter_mut()
+            .for_each(|d| *d = ParticleDiag::default());
         for n in 0..steps {
             let t = t0 + n as f64 * dt;
             if thermo_on && n % per_thermo == 0 {
@@ -351,9 +357,7 @@ impl IceModel {
         let forcings: Vec<_> = (0..p.len())
             .into_par_iter()
             .with_min_len(256)
-            .map(|k| {
-                forcing.column_at(p.x[k], p.y[k], proj.inverse(p.x[k], p.y[k]), t, q_w)
-            })
+            .map(|k| forcing.column_at(p.x[k], p.y[k], proj.inverse(p.x[k], p.y[k]), t, q_w))
             .collect();
         let forcings = forcings
             .into_iter()
@@ -457,7 +461,8 @@ impl IceModel {
         let support = kernel.support();
         let h_max = p.sml.iter().copied().fold(0.0, f64::max);
         let capture = ni.capture_spacings * self.settings.spacing_m;
-        let cells = (!p.is_empty()).then(|| CellList::build(&p.x, &p.y, (support * h_max).max(capture)));
+        let cells =
+            (!p.is_empty()).then(|| CellList::build(&p.x, &p.y, (support * h_max).max(capture)));
         let nodes = &self.nodes;
         let area = nodes.area;
         let per_node: Vec<Result<new_ice::NodeFrazil, ModelError>> = (0..nodes.x.len())
@@ -471,7 +476,15 @@ impl IceModel {
                         source,
                     }
                 })?;
-                let (q_ow, _) = new_ice::open_water_flux(th, ni.albedo_water, &f);
+                let (mut q_ow, _) = new_ice::open_water_flux(th, ni.albedo_water, &f);
+                // Water above its freezing point cools first (the ocean's business): no frazil.
+                let t_f = th.base_temperature + crate::thermo::radiation::KELVIN;
+                if let Some(sst) = &forcing.ocean.sst
+                    && let Some((v, _)) = sst.bilinear(nodes.x[k], nodes.y[k])
+                    && v > t_f + new_ice::SST_TOLERANCE_K
+                {
+                    q_ow = q_ow.max(0.0);
+                }
                 let (x, y) = (nodes.x[k], nodes.y[k]);
                 let mut conc = 0.0;
                 let mut nearest: Option<(f64, usize)> = None;
@@ -484,7 +497,8 @@ impl IceModel {
                             let w = kernel.value_and_factor(r2, p.sml[j]).0;
                             conc += p.mass[j] / p.dens[j] * p.conc[j] * w;
                         }
-                        if r2 <= capture * capture && nearest.is_none_or(|(d, i)| (r2, j) < (d, i)) {
+                        if r2 <= capture * capture && nearest.is_none_or(|(d, i)| (r2, j) < (d, i))
+                        {
                             nearest = Some((r2, j));
                         }
                     });
@@ -554,13 +568,23 @@ impl IceModel {
         let mass = rho * volume;
         let sml = s.sml_factor * s.spacing_m;
         let p = &mut self.particles;
-        p.push(x, y, mass, h, (volume / h / (s.spacing_m * s.spacing_m)).min(1.0), sml);
+        p.push(
+            x,
+            y,
+            mass,
+            h,
+            (volume / h / (s.spacing_m * s.spacing_m)).min(1.0),
+            sml,
+        );
         // M0 of eq. 7: the density of a lattice of such particles.
         let k = p.len() - 1;
         p.dens0[k] = mass / (s.spacing_m * s.spacing_m);
         p.dens[k] = p.dens0[k];
-        self.columns
-            .push(Column::linear(&self.thermo, h, self.thermo.base_temperature));
+        self.columns.push(Column::linear(
+            &self.thermo,
+            h,
+            self.thermo.base_temperature,
+        ));
         self.last.push(StepReport::default());
         self.diag.push(ParticleDiag {
             fresh_water: -mass / (volume / h),

@@ -13,6 +13,9 @@
 //! ([`crate::thermo::column::new_ice_energy`]: ρ_i L in the paper's literal form, the
 //! brine-pocket enthalpy otherwise — the same as for basal growth).
 //!
+//! Where the ocean provides a sea-surface temperature above the freezing point (by more than
+//! [`SST_TOLERANCE_K`]), the water is left to the ocean to cool and makes no frazil.
+//!
 //! The open water is sampled at the nodes of the seeding lattice that lie on sea. Each node's
 //! frazil joins the nearest particle within the capture radius (lateral growth at the
 //! thickness `h_new`, as CICE's hfrazilmin: the particle's ice area grows by V/h_new, its
@@ -25,6 +28,10 @@ use crate::thermo::radiation::{KELVIN, longwave_down, shortwave_down};
 use crate::thermo::turbulent::{latent, sensible};
 
 use super::forcing::Forcing;
+
+/// Sea-surface temperature above the freezing point (the ice base temperature) within which
+/// open water makes frazil, K; warmer water must first cool, which is the ocean's business.
+pub const SST_TOLERANCE_K: f64 = 0.01;
 
 /// Parameters of new-ice formation, SI.
 #[derive(Clone, Debug, PartialEq)]

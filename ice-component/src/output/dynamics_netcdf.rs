@@ -195,7 +195,7 @@ pub fn write_dynamics_netcdf(
     ] {
         def(ds.add_global_attr_string(k, v))?;
     }
-    let mut w = FileWriter::open(path).map_err(|e| err("create")(&e))?;
+    let (mut w, mem) = super::netcdf::MemFile::writer(path);
     w.set_def(&ds, Version::Classic, 0)
         .map_err(|e| err("header")(&e))?;
     let put = |w: &mut FileWriter, name: &str, data: &[f64]| {
@@ -263,5 +263,6 @@ pub fn write_dynamics_netcdf(
         &snaps.iter().map(|s| s.particles as f64).collect::<Vec<_>>(),
     )?;
     w.close().map_err(|e| err("close")(&e))?;
+    mem.save(path)?;
     Ok(())
 }

@@ -42,6 +42,52 @@ impl NetcdfError {
     }
 }
 
+/// The bytes of a NetCDF file being written in memory: the `netcdf3` writer writes value by
+/// value (one system call per number on an unbuffered file, 10 s for 50 MB here), so the file
+/// is assembled in memory and written in one call, whose error is checked.
+#[derive(Clone, Debug, Default)]
+pub struct MemFile(std::rc::Rc<std::cell::RefCell<std::io::Cursor<Vec<u8>>>>);
+
+impl std::io::Write for MemFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl std::io::Seek for MemFile {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.0.borrow_mut().seek(pos)
+    }
+}
+
+impl MemFile {
+    /// A writer of `path` into memory, and the memory.
+    pub fn writer(path: &Path) -> (netcdf3::FileWriter<'static>, MemFile) {
+        let mem = MemFile::default();
+        let w = netcdf3::FileWriter::open_seek_write(
+            &path.display().to_string(),
+            Box::new(mem.clone()),
+        );
+        // open_seek_write cannot fail (it only stores the stream).
+        (
+            w.unwrap_or_else(|_| unreachable!("open_seek_write only stores the stream")),
+            mem,
+        )
+    }
+
+    /// Writes the bytes to `path` in one call.
+    pub fn save(&self, path: &Path) -> Result<(), NetcdfError> {
+        std::fs::write(path, self.0.borrow().get_ref()).map_err(|e| NetcdfError {
+            path: path.display().to_string(),
+            what: "write",
+            message: e.to_string(),
+        })
+    }
+}
+
 type FluxGetter = fn(&Fluxes) -> f64;
 
 /// The NetCDF default fill value of doubles (NaN as a fill value would be the CF-friendlier
@@ -278,7 +324,7 @@ pub fn write_column_netcdf(
         def(ds.add_global_attr_string(k, v))?;
     }
 
-    let mut w = FileWriter::open(path).map_err(|e| err("create")(&e))?;
+    let (mut w, mem) = MemFile::writer(path);
     w.set_def(&ds, Version::Classic, 0)
         .map_err(|e| err("header")(&e))?;
     let put = |w: &mut FileWriter, name: &str, data: &[f64]| {
@@ -330,5 +376,6 @@ pub fn write_column_netcdf(
     put(&mut w, "dh_bottom", &interval(&|r| r.dh_bottom))?;
     put(&mut w, "energy_residual", &interval(&|r| r.max_residual))?;
     w.close().map_err(|e| err("close")(&e))?;
+    mem.save(path)?;
     Ok(())
 }

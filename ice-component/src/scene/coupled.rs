@@ -21,9 +21,9 @@ use crate::dynamics::boundary::Domain;
 use crate::dynamics::geo::LocalProjection;
 use crate::dynamics::params::DynParams;
 use crate::model::{FrazilNodes, ModelSettings, NewIceParams};
+use crate::sph::Particles;
 use crate::sph::density::initialise;
 use crate::sph::interpolate::Grid2;
-use crate::sph::Particles;
 use crate::thermo::ThermoParams;
 use crate::thermo::radiation::KELVIN;
 
@@ -335,7 +335,8 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
     let lon_max = c.range("domain.lon_max", d.lon_max, lon_min, 360.0, "degrees east")?;
     let lat_min = c.range("domain.lat_min", d.lat_min, -89.0, 89.0, "degrees north")?;
     let lat_max = c.range("domain.lat_max", d.lat_max, lat_min, 89.0, "degrees north")?;
-    let thermo = super::column::physics(&c, raw.thermodynamics).map_err(|e| in_table(e, "thermodynamics"))?;
+    let thermo = super::column::physics(&c, raw.thermodynamics)
+        .map_err(|e| in_table(e, "thermodynamics"))?;
     let mut dyn_params = super::dynamics::physics(&c, raw.dynamics, 0.5 * (lat_min + lat_max))
         .map_err(|e| in_table(e, "dynamics"))?;
     // One home per physical fact: the ice density of the dynamics is the column's.
@@ -348,13 +349,20 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
         projection,
         domain,
     } = domain_box(&c, d, base, [lon_min, lon_max, lat_min, lat_max])?;
-    let mask = read_grid(&base.join(&d.mask)).map_err(|e| c.referenced("domain.mask", &d.mask, e))?;
+    let mask =
+        read_grid(&base.join(&d.mask)).map_err(|e| c.referenced("domain.mask", &d.mask, e))?;
 
     // New ice.
     let ni = &raw.new_ice;
     let new_ice = NewIceParams {
         enabled: ni.enabled.unwrap_or(thermodynamics) && thermodynamics,
-        h_new: c.range("new_ice.h_new_m", ni.h_new_m.unwrap_or(0.05), 0.005, 1.0, "m")?,
+        h_new: c.range(
+            "new_ice.h_new_m",
+            ni.h_new_m.unwrap_or(0.05),
+            0.005,
+            1.0,
+            "m",
+        )?,
         seed_volume_m: c.range(
             "new_ice.seed_volume_m",
             ni.seed_volume_m.unwrap_or(0.005),
@@ -412,20 +420,34 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
     let y0 = domain.y_min + 0.5 * (height - (ny - 1) as f64 * spacing);
     let kind = ice.initial.as_deref().unwrap_or("synthetic");
     let n_max = dyn_params.n_max;
-    let in_range = |key: &str, v: Option<f64>, lo: f64, hi: f64, unit: &str| -> Result<f64, SceneError> {
-        match v {
-            Some(v) => c.range(key, v, lo, hi, unit),
-            None => Err(c.field(key, "(missing)", &format!("ice.initial = \"{kind}\" needs it, in [{lo}, {hi}] {unit}"))),
-        }
-    };
-    let mut particles = match kind {
-        "synthetic" => Particles::seed_lattice(x0, y0, nx, ny, spacing, sml_factor, thermo.rho_ice, &|x, y| {
-            if domain.is_land(x, y) {
-                return None;
+    let in_range =
+        |key: &str, v: Option<f64>, lo: f64, hi: f64, unit: &str| -> Result<f64, SceneError> {
+            match v {
+                Some(v) => c.range(key, v, lo, hi, unit),
+                None => Err(c.field(
+                    key,
+                    "(missing)",
+                    &format!("ice.initial = \"{kind}\" needs it, in [{lo}, {hi}] {unit}"),
+                )),
             }
-            let (lon, lat) = projection.inverse(x, y);
-            synthetic_fig1(lon, lat).map(|(h, n)| (h, n.min(n_max)))
-        }),
+        };
+    let mut particles = match kind {
+        "synthetic" => Particles::seed_lattice(
+            x0,
+            y0,
+            nx,
+            ny,
+            spacing,
+            sml_factor,
+            thermo.rho_ice,
+            &|x, y| {
+                if domain.is_land(x, y) {
+                    return None;
+                }
+                let (lon, lat) = projection.inverse(x, y);
+                synthetic_fig1(lon, lat).map(|(h, n)| (h, n.min(n_max)))
+            },
+        ),
         "uniform" => {
             let h = in_range("ice.thickness_m", ice.thickness_m, 0.001, 20.0, "m")?;
             let n = in_range("ice.concentration", ice.concentration, 0.001, n_max, "")?;
@@ -435,35 +457,74 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
                 ice.lat_min.unwrap_or(bounds_deg[2]),
                 ice.lat_max.unwrap_or(bounds_deg[3]),
             ];
-            for (key, v) in ["ice.lon_min", "ice.lon_max", "ice.lat_min", "ice.lat_max"].iter().zip(region) {
+            for (key, v) in ["ice.lon_min", "ice.lon_max", "ice.lat_min", "ice.lat_max"]
+                .iter()
+                .zip(region)
+            {
                 c.range(key, v, -180.0, 360.0, "degrees")?;
             }
-            Particles::seed_lattice(x0, y0, nx, ny, spacing, sml_factor, thermo.rho_ice, &|x, y| {
-                let (lon, lat) = projection.inverse(x, y);
-                (!domain.is_land(x, y)
-                    && lon >= region[0]
-                    && lon <= region[1]
-                    && lat >= region[2]
-                    && lat <= region[3])
-                    .then_some((h, n))
-            })
+            Particles::seed_lattice(
+                x0,
+                y0,
+                nx,
+                ny,
+                spacing,
+                sml_factor,
+                thermo.rho_ice,
+                &|x, y| {
+                    let (lon, lat) = projection.inverse(x, y);
+                    (!domain.is_land(x, y)
+                        && lon >= region[0]
+                        && lon <= region[1]
+                        && lat >= region[2]
+                        && lat <= region[3])
+                        .then_some((h, n))
+                },
+            )
         }
         "point" => {
             let h = in_range("ice.thickness_m", ice.thickness_m, 0.001, 20.0, "m")?;
             let n = in_range("ice.concentration", ice.concentration, 0.001, n_max, "")?;
-            let lon = in_range("ice.lon_deg", ice.lon_deg, bounds_deg[0], bounds_deg[1], "degrees east (inside the domain)")?;
-            let lat = in_range("ice.lat_deg", ice.lat_deg, bounds_deg[2], bounds_deg[3], "degrees north (inside the domain)")?;
+            let lon = in_range(
+                "ice.lon_deg",
+                ice.lon_deg,
+                bounds_deg[0],
+                bounds_deg[1],
+                "degrees east (inside the domain)",
+            )?;
+            let lat = in_range(
+                "ice.lat_deg",
+                ice.lat_deg,
+                bounds_deg[2],
+                bounds_deg[3],
+                "degrees north (inside the domain)",
+            )?;
             let (x, y) = projection.forward(lon, lat);
             if domain.is_land(x, y) {
                 return Err(c.field("ice.lon_deg", lon, "the point lies on land in the mask"));
             }
             let mut p = Particles::default();
-            p.push(x, y, thermo.rho_ice * n * h * spacing * spacing, h, n, sml_factor * spacing);
+            p.push(
+                x,
+                y,
+                thermo.rho_ice * n * h * spacing * spacing,
+                h,
+                n,
+                sml_factor * spacing,
+            );
             p
         }
         "files" => {
-            let read = |key: &str, f: &Option<PathBuf>| -> Result<super::grid_file::LonLatGrid, SceneError> {
-                let f = f.as_ref().ok_or_else(|| c.field(key, "(missing)", "ice.initial = \"files\" needs a grid file (data/README.md format)"))?;
+            let read = |key: &str,
+                        f: &Option<PathBuf>|
+             -> Result<super::grid_file::LonLatGrid, SceneError> {
+                let f = f.as_ref().ok_or_else(|| {
+                    c.field(
+                        key,
+                        "(missing)",
+                        "ice.initial = \"files\" needs a grid file (data/README.md format)",
+                    )
+                })?;
                 read_grid(&base.join(f)).map_err(|e| c.referenced(key, f, e))
             };
             let hg = read("ice.thickness_file", &ice.thickness_file)?;
@@ -474,24 +535,53 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
                 (i >= 0.0 && j >= 0.0 && i < g.nx as f64 && j < g.ny as f64)
                     .then(|| g.values[j as usize * g.nx + i as usize])
             };
-            for (key, g, hi) in [("ice.thickness_file", &hg, 20.0), ("ice.concentration_file", &ng, 1.0)] {
-                if let Some(k) = g.values.iter().position(|v| !(v.is_finite() && (0.0..=hi).contains(v))) {
+            for (key, g, hi) in [
+                ("ice.thickness_file", &hg, 20.0),
+                ("ice.concentration_file", &ng, 1.0),
+            ] {
+                if let Some(k) = g
+                    .values
+                    .iter()
+                    .position(|v| !(v.is_finite() && (0.0..=hi).contains(v)))
+                {
                     return Err(SceneError::Csv {
-                        path: base.join(if key == "ice.thickness_file" { ice.thickness_file.clone().unwrap_or_default() } else { ice.concentration_file.clone().unwrap_or_default() }),
+                        path: base.join(if key == "ice.thickness_file" {
+                            ice.thickness_file.clone().unwrap_or_default()
+                        } else {
+                            ice.concentration_file.clone().unwrap_or_default()
+                        }),
                         line: g.row_lines[k / g.nx],
-                        message: format!("column {}: {} is outside [0, {hi}] ({})", k % g.nx + 1, g.values[k], if hi > 1.0 { "thickness, m" } else { "concentration" }),
+                        message: format!(
+                            "column {}: {} is outside [0, {hi}] ({})",
+                            k % g.nx + 1,
+                            g.values[k],
+                            if hi > 1.0 {
+                                "thickness, m"
+                            } else {
+                                "concentration"
+                            }
+                        ),
                     });
                 }
             }
-            Particles::seed_lattice(x0, y0, nx, ny, spacing, sml_factor, thermo.rho_ice, &|x, y| {
-                if domain.is_land(x, y) {
-                    return None;
-                }
-                let (lon, lat) = projection.inverse(x, y);
-                let h = sample(&hg, lon, lat)?;
-                let n = sample(&ng, lon, lat)?;
-                (h > 0.0 && n > 0.0).then_some((h, n.min(n_max)))
-            })
+            Particles::seed_lattice(
+                x0,
+                y0,
+                nx,
+                ny,
+                spacing,
+                sml_factor,
+                thermo.rho_ice,
+                &|x, y| {
+                    if domain.is_land(x, y) {
+                        return None;
+                    }
+                    let (lon, lat) = projection.inverse(x, y);
+                    let h = sample(&hg, lon, lat)?;
+                    let n = sample(&ng, lon, lat)?;
+                    (h > 0.0 && n > 0.0).then_some((h, n.min(n_max)))
+                },
+            )
         }
         other => {
             return Err(c.field(
@@ -518,8 +608,20 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
     let station = match &raw.station {
         None => None,
         Some(s) => {
-            let lon = c.range("station.lon_deg", s.lon_deg, bounds_deg[0], bounds_deg[1], "degrees east (inside the domain)")?;
-            let lat = c.range("station.lat_deg", s.lat_deg, bounds_deg[2], bounds_deg[3], "degrees north (inside the domain)")?;
+            let lon = c.range(
+                "station.lon_deg",
+                s.lon_deg,
+                bounds_deg[0],
+                bounds_deg[1],
+                "degrees east (inside the domain)",
+            )?;
+            let lat = c.range(
+                "station.lat_deg",
+                s.lat_deg,
+                bounds_deg[2],
+                bounds_deg[3],
+                "degrees north (inside the domain)",
+            )?;
             Some(Station {
                 name: s.name.clone(),
                 lon_deg: lon,
@@ -538,7 +640,11 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
     let gnx = (((bounds_deg[1] - bounds_deg[0]) / gs).floor() as usize).max(1);
     let gny = (((bounds_deg[3] - bounds_deg[2]) / gs).floor() as usize).max(1);
     if gnx.saturating_mul(gny) > 20_000_000 {
-        return Err(c.field("output.grid_spacing_deg", gs, &format!("gives {gnx} × {gny} nodes; at most 2e7 are allowed")));
+        return Err(c.field(
+            "output.grid_spacing_deg",
+            gs,
+            &format!("gives {gnx} × {gny} nodes; at most 2e7 are allowed"),
+        ));
     }
     let lon0 = bounds_deg[0] + 0.5 * (bounds_deg[1] - bounds_deg[0] - (gnx - 1) as f64 * gs);
     let lat0 = bounds_deg[2] + 0.5 * (bounds_deg[3] - bounds_deg[2] - (gny - 1) as f64 * gs);
@@ -563,12 +669,20 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
         Some(p) => read_coastline(&base.join(p))
             .map_err(|e| c.referenced("domain.coastline", p, e))?
             .into_iter()
-            .map(|seg| seg.into_iter().map(|(lon, lat)| projection.forward(lon, lat)).collect())
+            .map(|seg| {
+                seg.into_iter()
+                    .map(|(lon, lat)| projection.forward(lon, lat))
+                    .collect()
+            })
             .collect(),
         None => Vec::new(),
     };
     if raw.atmosphere.is_none() {
-        return Err(c.field("atmosphere", "(missing)", "a coupled scene needs an [atmosphere] table (forcing-mock/README.md)"));
+        return Err(c.field(
+            "atmosphere",
+            "(missing)",
+            "a coupled scene needs an [atmosphere] table (forcing-mock/README.md)",
+        ));
     }
     let settings = ModelSettings {
         dynamics,

@@ -170,7 +170,11 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
     let params = physics(&c, raw.physics, 0.5 * (lat_min + lat_max))?;
 
     let base = path.parent().unwrap_or(Path::new("."));
-    let Box2 { bounds_deg, projection, domain } = domain_box(&c, d, base, [lon_min, lon_max, lat_min, lat_max])?;
+    let Box2 {
+        bounds_deg,
+        projection,
+        domain,
+    } = domain_box(&c, d, base, [lon_min, lon_max, lat_min, lat_max])?;
 
     // Ice.
     let ice = &raw.ice;

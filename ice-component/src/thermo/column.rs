@@ -539,7 +539,11 @@ fn grow_and_melt(
         rep.dh_sublimation = -removed;
         rep.sublimation_enthalpy = -e;
     } else if sublimated > 0.0 && !slabs.is_empty() {
-        let s_top = salinity.1.first().copied().unwrap_or_else(|| p.basal_salinity());
+        let s_top = salinity
+            .1
+            .first()
+            .copied()
+            .unwrap_or_else(|| p.basal_salinity());
         let t = col.t_surface.min(warmest(p, s_top));
         // The zero-layer model's ice has the enthalpy of new ice by definition.
         let e = if col.t.is_empty() {
