@@ -601,6 +601,10 @@ pub fn run_ice_role(
     };
     let result = run_coupled_ice(t.as_mut(), &scene, &mut model, &mut obs, bus.timeout);
     obs.bar.finish_and_clear();
+    if let Err(e) = &result {
+        // Said at once (the outputs are written next), so a supervisor or a test sees it.
+        eprintln!("ice: stopping at {}: {e}", format_utc(obs.reached_s));
+    }
     drop(t);
     let clock = Instant::now();
     let staged = match write_outputs(&output, &obs, &model) {

@@ -417,6 +417,11 @@ impl IceModel {
             self.budget.basal += (m_new - m) - top - sub;
             p.mass[k] = m_new;
             p.thickness[k] = if h_new <= OPEN_WATER { 0.0 } else { h_new };
+            // Growth and melt change the mass, not the packing: the reference density of eq. 7
+            // follows, so the smoothing length does not react to thermodynamics.
+            if m > 0.0 {
+                p.dens0[k] *= m_new / m;
+            }
             let d = &mut self.diag[k];
             let fl = &r.fluxes;
             d.seconds += dt;
@@ -557,6 +562,8 @@ impl IceModel {
         );
         p.mass[j] = m + rho * volume;
         p.thickness[j] = h_after;
+        // The particle grew sideways: its reference density of eq. 7 follows its mass.
+        p.dens0[j] *= p.mass[j] / m;
         self.diag[j].fresh_water -= rho * volume / ice_area;
     }
 

@@ -1,0 +1,233 @@
+//! The coupled model's own physics, without processes (issue 10):
+//!
+//! - new ice in a cold open-water box: the frazil made in an hour equals the open water's heat
+//!   loss / (ρ_i L) (the paper's literal latent heat) or / q_new (the brine-pocket enthalpy of
+//!   new ice), with the heat loss computed here from the bulk formulas of PHYSICS.md §3.2/3.5;
+//! - water above its freezing point makes no frazil;
+//! - sublimation removes ice from the top at Q_e/(ρ_i L_sub) and the column's energy budget
+//!   still closes;
+//! - the mass budget closes to round-off while frazil seeds new particles.
+
+use ice_component::dynamics::boundary::Domain;
+use ice_component::dynamics::forcing::GridField;
+use ice_component::dynamics::geo::LocalProjection;
+use ice_component::dynamics::params::DynParams;
+use ice_component::model::{
+    AtmosphereFields, Forcing, FrazilNodes, IceModel, ModelSettings, NewIceParams, OceanFields,
+};
+use ice_component::sph::Particles;
+use ice_component::sph::interpolate::Grid2;
+use ice_component::thermo::params::LatentHeat;
+use ice_component::thermo::{Column, ColumnForcing, ThermoParams};
+
+mod common;
+
+const KELVIN: f64 = 273.15;
+/// 2000-01-24T16:40:00Z: local night at 121°E (no sun whatever the cloud).
+const NIGHT: f64 = common::CASE + 16.0 * 3600.0;
+
+fn uniform(v: f64) -> Option<GridField> {
+    Some(GridField {
+        grid: Grid2 {
+            x0: -100e3,
+            y0: -100e3,
+            dx: 100e3,
+            dy: 100e3,
+            nx: 3,
+            ny: 3,
+        },
+        values: vec![v; 9],
+        valid: vec![true; 9],
+    })
+}
+
+/// Cold, windy, dark: −20 °C air at 5 m/s, dry, downward longwave 200 W/m², no sun.
+fn cold_box_forcing(sst: Option<f64>) -> Forcing {
+    let mut f = Forcing::default();
+    (f.atmosphere, f.ocean) = (
+        AtmosphereFields {
+            wind_u: uniform(3.0),
+            wind_v: uniform(-4.0),
+            t_air_k: uniform(253.15),
+            q_air: uniform(5e-4),
+            cloud: uniform(0.0),
+            sw_down: uniform(0.0),
+            lw_down: uniform(200.0),
+        },
+        OceanFields {
+            sst: sst.and_then(uniform),
+            ..OceanFields::default()
+        },
+    );
+    f.seal();
+    f
+}
+
+/// A model of open water only: 5 × 5 nodes 2 km apart, no particles.
+fn open_box(latent: LatentHeat) -> IceModel {
+    let spacing = 2000.0;
+    let proj = LocalProjection {
+        lon0: 121.0,
+        lat0: 40.5,
+    };
+    let nodes: Vec<(f64, f64)> = (0..25)
+        .map(|k| ((k % 5) as f64 * spacing, (k / 5) as f64 * spacing))
+        .collect();
+    let thermo = ThermoParams {
+        latent,
+        ..ThermoParams::default()
+    };
+    IceModel::new(
+        ModelSettings {
+            dynamics: false,
+            thermodynamics: true,
+            dt_s: 600.0,
+            thermo_dt_s: 600.0,
+            ocean_heat_flux: Some(2.0),
+            new_ice: NewIceParams::default(),
+            spacing_m: spacing,
+            sml_factor: 1.0,
+        },
+        thermo,
+        DynParams::default(),
+        Domain::open(-50e3, 50e3, -50e3, 50e3),
+        proj,
+        Particles::default(),
+        -10.0,
+        FrazilNodes::new(&nodes, &proj, spacing * spacing),
+    )
+    .unwrap()
+}
+
+/// Net heat gain of open water at T_f (W/m²), written out from PHYSICS.md §3.2 and §3.5.
+fn q_open_water(t_f_c: f64) -> f64 {
+    let (rho_a, cp, ch, ce, l_sub, eps, sigma) =
+        (1.29, 1005.0, 1.75e-3, 1.75e-3, 2.835e6, 0.97, 5.670_374_419e-8);
+    let wind: f64 = 5.0; // |(3, −4)|
+    let (t_a, q_a, lw) = (253.15 - KELVIN, 5e-4, 200.0);
+    let t_fk = t_f_c + KELVIN;
+    let q_s = 1.16378e7 / rho_a * (-5897.8 / t_fk).exp();
+    let sensible = rho_a * cp * ch * wind * (t_a - t_f_c);
+    let latent = rho_a * l_sub * ce * wind * (q_a - q_s);
+    eps * lw - eps * sigma * t_fk.powi(4) + sensible + latent
+}
+
+#[test]
+fn frazil_of_a_cold_open_box_is_its_heat_loss_over_rho_l() {
+    let t_f = ThermoParams::default().base_temperature; // −1.73 °C
+    let q_ow = q_open_water(t_f);
+    assert!(
+        (-450.0..-350.0).contains(&q_ow),
+        "a −20 °C, 5 m/s night takes ≈ 400 W/m² from open water: {q_ow}"
+    );
+    // Energy of 1 m³ of new ice: ρ_i L (paper) or −e(T_f, S = 5 ppt) of the brine-pocket
+    // enthalpy e(T, S) = ρ_i [c_i (T − T_m) − L (1 − T_m/T)], T_m = −0.054 S (PHYSICS.md §3.3).
+    let (rho, c_i, l) = (917.0, 2093.0, 0.33e6);
+    let t_m = -0.054 * 5.0;
+    let q_enthalpy = -rho * (c_i * (t_f - t_m) - l * (1.0 - t_m / t_f));
+    for (latent, q_new) in [
+        (LatentHeat::PaperLiteral, rho * l),
+        (LatentHeat::Enthalpy, q_enthalpy),
+    ] {
+        let mut m = open_box(latent);
+        let f = cold_box_forcing(None);
+        // Half an hour (three column steps) makes ≈ 3 mm, less than the 5 mm that seeds a
+        // particle, so all of it waits at the nodes.
+        let span = 1800.0;
+        let rep = m.step(&f, NIGHT, NIGHT + span).unwrap();
+        assert_eq!(rep.new_particles, 0, "half an hour makes less than the seed volume");
+        let made = m.nodes.pooled();
+        let expected = -q_ow * span / q_new * 25.0 * 4e6;
+        let rel = (made - expected) / expected;
+        // The bar of the issue is 1 %; the model uses these very formulas, so only round-off
+        // separates them.
+        assert!(rel.abs() < 1e-9, "{latent:?}: {made} m³ vs {expected} m³ ({rel:e})");
+        assert!(
+            (m.budget.new_ice - rho * made).abs() <= 1e-12 * rho * made,
+            "the new ice enters the budget"
+        );
+    }
+}
+
+#[test]
+fn water_above_freezing_makes_no_frazil_and_water_at_freezing_does() {
+    let t_f = ThermoParams::default().base_temperature + KELVIN;
+    let mut warm = open_box(LatentHeat::Enthalpy);
+    warm.step(&cold_box_forcing(Some(t_f + 0.5)), NIGHT, NIGHT + 3600.0)
+        .unwrap();
+    assert_eq!(warm.nodes.pooled(), 0.0);
+    assert_eq!(warm.budget.new_ice, 0.0);
+    let mut cold = open_box(LatentHeat::Enthalpy);
+    cold.step(&cold_box_forcing(Some(t_f)), NIGHT, NIGHT + 3600.0)
+        .unwrap();
+    assert!(cold.budget.new_ice > 0.0, "{:?}", cold.budget);
+}
+
+#[test]
+fn frazil_seeds_particles_and_the_mass_budget_closes() {
+    let mut m = open_box(LatentHeat::Enthalpy);
+    let f = cold_box_forcing(None);
+    let mut formed = 0;
+    for h in 0..6 {
+        let t0 = NIGHT + h as f64 * 3600.0;
+        let rep = m.step(&f, t0, t0 + 3600.0).unwrap();
+        formed += rep.new_particles;
+        // The model fails the step beyond 1e-10; the residual is round-off.
+        assert!(rep.mass_residual.abs() < 1e-12, "{}", rep.mass_residual);
+    }
+    // ≈ 6 mm/h of frazil: every node seeds within the first hour; afterwards the new
+    // particles cover the box and take the frazil of their nodes (lateral growth).
+    assert_eq!(formed, 25, "every node seeds one particle");
+    assert_eq!(m.particles.len(), 25);
+    assert_eq!(m.columns.len(), 25);
+    let b = m.budget;
+    let held = m.particles.total_mass() + 917.0 * m.nodes.pooled();
+    let booked = b.initial + b.basal + b.new_ice - b.surface_melt - b.sublimation - b.outflow;
+    assert!((held - booked).abs() < 1e-12 * held, "{held} vs {booked}");
+    assert!(b.new_ice > 0.0 && b.basal > 0.0, "frazil, then basal growth: {b:?}");
+}
+
+#[test]
+fn sublimation_takes_ice_from_the_top_at_q_e_over_rho_l_sub() {
+    // Dry air over cold ice: the latent flux is a loss, and it takes mass.
+    let forcing = |t: f64| ColumnForcing {
+        time_s: t,
+        lat_deg: 40.5,
+        lon_deg: 121.35,
+        wind: 8.0,
+        t_air: -15.0,
+        q_air: 1e-4,
+        cloud: 0.3,
+        sw_down: None,
+        lw_down: None,
+        ocean_heat_flux: None,
+    };
+    let on = ThermoParams::default();
+    let off = ThermoParams {
+        sublimation: false,
+        ..ThermoParams::default()
+    };
+    let (mut a, mut b) = (Column::linear(&on, 0.2, -12.0), Column::linear(&off, 0.2, -12.0));
+    let (mut expected, mut booked) = (0.0, 0.0);
+    let dt = 600.0;
+    for k in 0..144 {
+        let t = common::CASE + k as f64 * dt;
+        let ra = ice_component::thermo::step(&on, &mut a, &forcing(t), dt).unwrap();
+        ice_component::thermo::step(&off, &mut b, &forcing(t), dt).unwrap();
+        assert!(ra.energy_residual.abs() < 1e-3, "step {k}: {}", ra.energy_residual);
+        assert!(ra.fluxes.latent < 0.0, "dry air: sublimation");
+        expected += ra.fluxes.latent * dt / (on.rho_ice * on.latent_sublimation);
+        booked += ra.dh_sublimation;
+    }
+    assert!((booked - expected).abs() < 1e-12, "{booked} vs {expected}");
+    // A day of −15 °C, 8 m/s, very dry air (q = 0.1 g/kg against ≈ 1.2 g/kg saturation at the
+    // surface) loses Q_e ≈ 55 W/m²: ≈ 1.8 mm of ice a day.
+    assert!((-3e-3..-1e-3).contains(&expected), "{expected}");
+    // The ice without sublimation is thicker by that much, up to the small change of growth a
+    // thinner slab brings (≤ 5 % of the sublimated thickness over a day).
+    let diff = a.h - b.h;
+    assert!(
+        (diff - expected).abs() < 0.05 * expected.abs(),
+        "{diff} vs {expected}"
+    );
+}
