@@ -248,7 +248,7 @@ fn sigkill_during_a_scene_run_leaves_no_output_that_reads_as_valid() {
 
 // ---- 5 and 11. the supervisor forwards signals and leaves no orphan ----
 
-/// Pids the supervisor reports: "started ice (pid N), ocean (pid M)".
+/// Pids the supervisor reports: "started ice (pid N), ocean (pid M), atmosphere (pid K)".
 fn child_pids(line: &str) -> Vec<u32> {
     line.split("(pid ")
         .skip(1)
@@ -285,8 +285,14 @@ fn wait_gone(pids: &[u32], within: Duration) -> Duration {
     t0.elapsed()
 }
 
-fn long_coupled_run(transport: &str) -> (Proc, Vec<u32>) {
+/// The default coupled run (the whole 48 h Liaodong Bay scene, ≈ 16 s), its outputs in a
+/// fresh folder; returns the supervisor, its children's pids and the output folder once every
+/// child has had time to reach the exchange of steps.
+fn long_coupled_run(transport: &str) -> (Proc, Vec<u32>, PathBuf) {
     let run = unique_run_id("sup");
+    let out = std::env::temp_dir()
+        .join(unique_run_id("sup-out"))
+        .join("out");
     let mut p = Proc::spawn(
         SEAICE,
         &[
@@ -295,25 +301,25 @@ fn long_coupled_run(transport: &str) -> (Proc, Vec<u32>) {
             transport,
             "--run-id",
             &run,
-            "--steps",
-            "100000",
             "--timeout",
             "20",
+            "--out",
+            out.to_str().unwrap(),
         ],
     )
     .unwrap();
     let line = p.wait_line("started ice", T);
     let pids = child_pids(&line);
-    assert_eq!(pids.len(), 2, "{line}");
-    // Let both reach the exchange of steps.
+    assert_eq!(pids.len(), 3, "ice, ocean and atmosphere: {line}");
+    // Let all three reach the exchange of steps.
     std::thread::sleep(Duration::from_millis(2000));
-    assert!(pids.iter().all(|&c| alive(c)));
-    (p, pids)
+    assert!(pids.iter().all(|&c| alive(c)), "{pids:?}: {line}");
+    (p, pids, out)
 }
 
 fn supervisor_forwards(transport: &str) {
     for (sig, name) in [(libc::SIGTERM, "TERM"), (libc::SIGINT, "INT")] {
-        let (mut p, pids) = long_coupled_run(transport);
+        let (mut p, pids, out) = long_coupled_run(transport);
         signal(p.id(), sig);
         let t0 = Instant::now();
         let (status, lines) = p.wait_exit(T);
@@ -332,6 +338,9 @@ fn supervisor_forwards(transport: &str) {
             took < Duration::from_secs(10),
             "{transport} {name}: {took:?}"
         );
+        // The ice, stopped by the forwarded SIGTERM, wrote what it computed and why.
+        let m = manifest(&out);
+        assert_eq!(m["status"], "incomplete", "{transport} {name}: {m}");
         eprintln!("{transport} SIG{name}: supervisor and children gone in {took:?}");
     }
 }
@@ -347,7 +356,7 @@ fn supervisor_forwards_sigterm_and_sigint_over_zenoh() {
 }
 
 fn children_die_with_a_killed_supervisor(transport: &str) {
-    let (mut p, pids) = long_coupled_run(transport);
+    let (mut p, pids, _out) = long_coupled_run(transport);
     p.kill();
     // Up to zenoh's wait before it closes a link whose peer stopped reading (see
     // interfaces' zenoh backend), plus scheduling on a loaded 2-core machine.
@@ -399,7 +408,6 @@ fn bus_flags_with_a_scene_are_refused() {
     for flags in [
         vec!["--transport", "zenoh"],
         vec!["--steps", "3"],
-        vec!["--interval", "60"],
         vec!["--timeout", "5"],
     ] {
         let mut args = vec!["run", scene.to_str().unwrap()];
@@ -407,10 +415,16 @@ fn bus_flags_with_a_scene_are_refused() {
         let (code, text) = seaice(&args);
         assert_eq!(code, Some(1), "{flags:?}: {text}");
         assert!(
-            text.contains(flags[0]) && text.contains("without a bus"),
+            text.contains(flags[0])
+                && text.contains("applies to coupled runs")
+                && text.contains("without a bus"),
             "{text}"
         );
     }
+    // The scene sets the coupling interval: `run` has no --interval at all (a usage error).
+    let (code, text) = seaice(&["run", scene.to_str().unwrap(), "--interval", "60"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("--interval"), "{text}");
 }
 
 #[test]
