@@ -19,6 +19,7 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 use ice_component::scene::column::{parse_column_scene, parse_weather_csv};
+use ice_component::scene::coupled::parse_coupled_scene;
 use ice_component::scene::dynamics::parse_dynamics_scene;
 use seaice_tests::{Proc, unique_run_id};
 use toml::{Table, Value};
@@ -166,6 +167,9 @@ fn parse(kind: &str, text: &str, path: &Path) -> Result<(), String> {
         "dynamics" => parse_dynamics_scene(text, path)
             .map(|_| ())
             .map_err(|e| e.to_string()),
+        "coupled" => parse_coupled_scene(text, path)
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
         _ => parse_column_scene(text, path)
             .map(|_| ())
             .map_err(|e| e.to_string()),
@@ -214,7 +218,7 @@ fn every_scene_mutation_is_accepted_or_names_its_key() {
 }
 
 /// Makes the scene's file references absolute (the mutated scene is written elsewhere) and
-/// shortens dynamics runs to 3 h, except where the mutation is of that key.
+/// shortens dynamics and coupled runs, except where the mutation is of that key.
 fn runnable(c: &Case) -> String {
     let mut t: Table = match c.text.parse() {
         Ok(t) => t,
@@ -240,11 +244,20 @@ fn runnable(c: &Case) -> String {
             set(&mut t, &key, Some(Value::String(abs)));
         }
     }
-    if c.kind == "dynamics" && c.key.join(".") != "scene.duration_h" {
+    // Dynamics runs to 3 h, coupled runs (three processes, ≈ 0.3 s per model hour) to one
+    // hourly coupling step.
+    let hours = match c.kind.as_str() {
+        "dynamics" => Some(Value::Float(3.0)),
+        "coupled" => Some(Value::Integer(1)),
+        _ => None,
+    };
+    if let Some(h) = hours
+        && c.key.join(".") != "scene.duration_h"
+    {
         set(
             &mut t,
             &["scene".to_owned(), "duration_h".to_owned()],
-            Some(Value::Float(3.0)),
+            Some(h),
         );
     }
     toml::to_string(&t).unwrap()
@@ -514,7 +527,8 @@ fn every_accepted_weather_csv_mutation_runs_to_finite_outputs() {
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }
 
-/// Bad values of every numeric flag: a usage error (exit 2) naming the flag, never a panic.
+/// Bad values of every numeric flag: a usage error (exit 2) naming the flag, never a panic, and
+/// nothing started (the parser refuses the value before any run, process or output).
 #[test]
 fn bad_flag_values_are_usage_errors_naming_the_flag() {
     let mut cases: Vec<Vec<&str>> = Vec::new();
@@ -522,10 +536,10 @@ fn bad_flag_values_are_usage_errors_naming_the_flag() {
         for cmd in ["run", "ice", "ocean"] {
             cases.push(vec![cmd, "--timeout", v]);
         }
-        cases.push(vec!["run", "--interval", v]);
+        // `run` has no --interval (the scene sets it); the scene-less ocean still has.
         cases.push(vec!["ocean", "--interval", v]);
     }
-    for v in ["18446744073709551615", "0", "-1", "1.5", "1e3", "x"] {
+    for v in ["18446744073709551615", "0", "-1", "1.5", "1e3", "1e30", "x"] {
         cases.push(vec!["run", "--steps", v]);
         cases.push(vec!["ocean", "--steps", v]);
     }
@@ -536,10 +550,21 @@ fn bad_flag_values_are_usage_errors_naming_the_flag() {
         let joined = args.join(" ");
         let flag = args[1];
         let arg = format!("{flag}={}", args[2]);
-        let mut p = Proc::spawn(SEAICE, &[args[0], &arg]).unwrap();
+        // A run that started anyway would write here (never the default `out/…`).
+        let out = std::env::temp_dir().join(unique_run_id("probe-flag"));
+        let mut argv = vec![args[0], &arg];
+        if args[0] == "run" {
+            argv.extend(["--out", out.to_str().unwrap()]);
+        }
+        let mut p = Proc::spawn(SEAICE, &argv).unwrap();
         let (status, lines) = p.wait_exit(Duration::from_secs(30));
         let text = lines.join("\n");
         assert_eq!(status.code(), Some(2), "{joined}: {text}");
         assert!(text.contains(flag), "{joined}: {text}");
+        assert!(
+            !text.contains("seaice run:") && !text.contains("started"),
+            "{joined} started a run: {text}"
+        );
+        assert!(!out.exists(), "{joined} wrote outputs: {text}");
     }
 }
