@@ -144,7 +144,10 @@ fn a_thermodynamics_only_scene_starts_only_the_atmosphere() {
     let started = text.lines().find(|l| l.contains("started ice")).unwrap();
     assert!(started.contains("atmosphere (pid"), "{started}");
     assert!(!started.contains("ocean"), "{started}");
-    assert!(text.contains("ice: 2 coupling steps with atmosphere in"), "{text}");
+    assert!(
+        text.contains("ice: 2 coupling steps with atmosphere in"),
+        "{text}"
+    );
     assert_eq!(manifest(&out)["status"], "complete");
 }
 
@@ -200,11 +203,7 @@ fn one_particle_through_the_atmosphere_process_reproduces_the_column_scene() {
     let repo = common::repo();
     // The standalone column scene, run as shipped.
     let column_out = dir.join("column");
-    common::run_scene_to(
-        &repo.join("scenes/jz20-2-column.toml"),
-        &column_out,
-        T,
-    );
+    common::run_scene_to(&repo.join("scenes/jz20-2-column.toml"), &column_out, T);
     // The same column as one particle at JZ20-2 in a coupled scene: thermodynamics only, no
     // new ice, the ocean heat flux of Table 1, the station weather applied by the atmosphere
     // process, steps and coupling of 600 s as the column scene's dt.
@@ -239,7 +238,10 @@ fn one_particle_through_the_atmosphere_process_reproduces_the_column_scene() {
                 "mode = \"analytic-winter\"",
                 &format!("mode = \"station\"\nfile = \"{}\"", weather.display()),
             ),
-            ("particles = true", "particles = false\n\n[new_ice]\nenabled = false"),
+            (
+                "particles = true",
+                "particles = false\n\n[new_ice]\nenabled = false",
+            ),
         ],
     );
     let out = dir.join("coupled");
@@ -284,10 +286,18 @@ fn peer_killed_mid_run(victim: &str) {
     let run = unique_run_id("kill");
     let s = common::repo().join("scenes/liaodong-bay.toml");
     let common_args = |role: &'static str| -> Vec<String> {
-        [role, "--scene", s.to_str().unwrap(), "--run-id", &run, "--timeout", "60"]
-            .iter()
-            .map(|a| a.to_string())
-            .collect()
+        [
+            role,
+            "--scene",
+            s.to_str().unwrap(),
+            "--run-id",
+            &run,
+            "--timeout",
+            "60",
+        ]
+        .iter()
+        .map(|a| a.to_string())
+        .collect()
     };
     let mut ice_args = common_args("ice");
     ice_args.extend(["--out".into(), out.to_str().unwrap().into()]);
@@ -368,7 +378,10 @@ fn the_default_48_h_run_writes_every_output_and_shows_the_papers_behaviour() {
     );
     assert!(ok, "{text}");
     assert!(text.contains("started ice (pid"), "{text}");
-    assert!(text.contains("ocean (pid") && text.contains("atmosphere (pid"), "{text}");
+    assert!(
+        text.contains("ocean (pid") && text.contains("atmosphere (pid"),
+        "{text}"
+    );
     assert!(text.contains("time breakdown:"), "{text}");
     let m = manifest(&out);
     assert_eq!(m["status"], "complete", "{m}");
@@ -388,8 +401,14 @@ fn the_default_48_h_run_writes_every_output_and_shows_the_papers_behaviour() {
     }
     let b: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("budget.json")).unwrap()).unwrap();
-    assert!(b["mass_residual_relative"].as_f64().unwrap().abs() < 1e-10, "{b}");
-    assert!(b["largest_column_energy_residual_w_m2"].as_f64().unwrap() < 1e-3, "{b}");
+    assert!(
+        b["mass_residual_relative"].as_f64().unwrap().abs() < 1e-10,
+        "{b}"
+    );
+    assert!(
+        b["largest_column_energy_residual_w_m2"].as_f64().unwrap() < 1e-3,
+        "{b}"
+    );
     assert!(b["sublimation_net"].as_f64().unwrap() != 0.0, "{b}");
 
     let nc = out.join("ice.nc");
@@ -402,10 +421,16 @@ fn the_default_48_h_run_writes_every_output_and_shows_the_papers_behaviour() {
     assert_eq!(nt, 49);
     let last = nt - 1;
     let at = |f: &[f64], t: usize, pick: &dyn Fn(f64, f64) -> bool| {
-        mean((0..nx * ny).filter(|&k| pick(lon[k % nx], lat[k / nx])).map(|k| f[t * nx * ny + k]))
+        mean(
+            (0..nx * ny)
+                .filter(|&k| pick(lon[k % nx], lat[k / nx]))
+                .map(|k| f[t * nx * ny + k]),
+        )
     };
-    // Thickest near the north coast.
-    let north = at(&h, last, &|_, la| la > 40.6);
+    // Thickest in the north of the bay: the northerly wind carries the pack ≈ 30 km south in
+    // 48 h and opens a polynya of new thin ice at the coast itself, so the thick ice lies
+    // between 40.3°N and 40.8°N, thicker than at the ice edge (south of 40.2°N).
+    let north = at(&h, last, &|_, la| (40.3..40.8).contains(&la));
     let south = at(&h, last, &|lo, la| la < 40.2 && lo > 120.8);
     assert!(north > south + 0.03, "north {north} m, south {south} m");
     // Carried back and forth by the tide: the flow along the bay axis (30° from north) over
@@ -424,7 +449,11 @@ fn the_default_48_h_run_writes_every_output_and_shows_the_papers_behaviour() {
     // of the station's column over each hour (drift changes which particle is nearest, so
     // the thickness itself also carries advection). Local solar time ≈ UTC + 8.1 h.
     let st = out.join("station-jz202.nc");
-    let (top, bottom, time) = (read_var(&st, "dh_top"), read_var(&st, "dh_bottom"), read_var(&st, "time"));
+    let (top, bottom, time) = (
+        read_var(&st, "dh_top"),
+        read_var(&st, "dh_bottom"),
+        read_var(&st, "time"),
+    );
     let (mut night, mut day) = (Vec::new(), Vec::new());
     for k in 1..time.len() {
         let local = ((time[k] / 3600.0 + 8.1) % 24.0 + 24.0) % 24.0;

@@ -101,8 +101,15 @@ fn open_box(latent: LatentHeat) -> IceModel {
 
 /// Net heat gain of open water at T_f (W/m²), written out from PHYSICS.md §3.2 and §3.5.
 fn q_open_water(t_f_c: f64) -> f64 {
-    let (rho_a, cp, ch, ce, l_sub, eps, sigma) =
-        (1.29, 1005.0, 1.75e-3, 1.75e-3, 2.835e6, 0.97, 5.670_374_419e-8);
+    let (rho_a, cp, ch, ce, l_sub, eps, sigma) = (
+        1.29,
+        1005.0,
+        1.75e-3,
+        1.75e-3,
+        2.835e6,
+        0.97,
+        5.670_374_419e-8,
+    );
     let wind: f64 = 5.0; // |(3, −4)|
     let (t_a, q_a, lw) = (253.15 - KELVIN, 5e-4, 200.0);
     let t_fk = t_f_c + KELVIN;
@@ -135,13 +142,19 @@ fn frazil_of_a_cold_open_box_is_its_heat_loss_over_rho_l() {
         // particle, so all of it waits at the nodes.
         let span = 1800.0;
         let rep = m.step(&f, NIGHT, NIGHT + span).unwrap();
-        assert_eq!(rep.new_particles, 0, "half an hour makes less than the seed volume");
+        assert_eq!(
+            rep.new_particles, 0,
+            "half an hour makes less than the seed volume"
+        );
         let made = m.nodes.pooled();
         let expected = -q_ow * span / q_new * 25.0 * 4e6;
         let rel = (made - expected) / expected;
         // The bar of the issue is 1 %; the model uses these very formulas, so only round-off
         // separates them.
-        assert!(rel.abs() < 1e-9, "{latent:?}: {made} m³ vs {expected} m³ ({rel:e})");
+        assert!(
+            rel.abs() < 1e-9,
+            "{latent:?}: {made} m³ vs {expected} m³ ({rel:e})"
+        );
         assert!(
             (m.budget.new_ice - rho * made).abs() <= 1e-12 * rho * made,
             "the new ice enters the budget"
@@ -184,7 +197,10 @@ fn frazil_seeds_particles_and_the_mass_budget_closes() {
     let held = m.particles.total_mass() + 917.0 * m.nodes.pooled();
     let booked = b.initial + b.basal + b.new_ice - b.surface_melt - b.sublimation - b.outflow;
     assert!((held - booked).abs() < 1e-12 * held, "{held} vs {booked}");
-    assert!(b.new_ice > 0.0 && b.basal > 0.0, "frazil, then basal growth: {b:?}");
+    assert!(
+        b.new_ice > 0.0 && b.basal > 0.0,
+        "frazil, then basal growth: {b:?}"
+    );
 }
 
 #[test]
@@ -207,14 +223,21 @@ fn sublimation_takes_ice_from_the_top_at_q_e_over_rho_l_sub() {
         sublimation: false,
         ..ThermoParams::default()
     };
-    let (mut a, mut b) = (Column::linear(&on, 0.2, -12.0), Column::linear(&off, 0.2, -12.0));
+    let (mut a, mut b) = (
+        Column::linear(&on, 0.2, -12.0),
+        Column::linear(&off, 0.2, -12.0),
+    );
     let (mut expected, mut booked) = (0.0, 0.0);
     let dt = 600.0;
     for k in 0..144 {
         let t = common::CASE + k as f64 * dt;
         let ra = ice_component::thermo::step(&on, &mut a, &forcing(t), dt).unwrap();
         ice_component::thermo::step(&off, &mut b, &forcing(t), dt).unwrap();
-        assert!(ra.energy_residual.abs() < 1e-3, "step {k}: {}", ra.energy_residual);
+        assert!(
+            ra.energy_residual.abs() < 1e-3,
+            "step {k}: {}",
+            ra.energy_residual
+        );
         assert!(ra.fluxes.latent < 0.0, "dry air: sublimation");
         expected += ra.fluxes.latent * dt / (on.rho_ice * on.latent_sublimation);
         booked += ra.dh_sublimation;

@@ -330,7 +330,7 @@ impl Observer for Outputs<'_> {
         self.particles = report.particles;
         let since = t1 - s.start_s;
         let per = (s.output_interval_s / s.coupling_interval_s).round() as u64;
-        if (k + 1) % per == 0 || k + 1 == s.steps() {
+        if (k + 1).is_multiple_of(per) || k + 1 == s.steps() {
             self.snaps.push(snapshot(
                 s,
                 model,
@@ -526,7 +526,7 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
     let b = &model.budget;
     let pool = model.nodes.pooled() * model.thermo.rho_ice;
     println!(
-        "mass budget (kg): initial {:.6e} → ice {:.6e} + frazil pool {:.3e}; basal growth {:+.4e}, new ice {:+.4e}, surface melt {:.4e}, sublimation {:+.4e}, outflow {:.4e}; residual {:.1e} (relative; largest after any interval {:.1e}, bar 1e-10)",
+        "mass budget (kg): initial {:.6e} → ice {:.6e} + frazil pool {:.3e}; gained by basal growth {:+.4e} and new ice {:+.4e}; lost to surface melt {:.4e}, net sublimation {:+.4e} and outflow {:.4e}; residual {:.1e} (relative; largest after any interval {:.1e}, bar 1e-10)",
         b.initial,
         model.particles.total_mass(),
         pool,

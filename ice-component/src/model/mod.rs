@@ -263,8 +263,10 @@ impl IceModel {
             .map(|&h| Column::linear(&thermo, h, t_surface.min(-0.01)))
             .collect();
         let n = particles.len();
-        let mut budget = MassBudget::default();
-        budget.initial = particles.total_mass();
+        let budget = MassBudget {
+            initial: particles.total_mass(),
+            ..MassBudget::default()
+        };
         Ok(IceModel {
             settings,
             thermo,
