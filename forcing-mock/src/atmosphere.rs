@@ -568,7 +568,12 @@ mod tests {
             "{}",
             solar(tmax.1)
         );
-        assert!((tmin.0 - (263.15 - 4.0)).abs() < 1e-6 && (tmax.0 - (263.15 + 4.0)).abs() < 1e-6);
+        // A 1-minute sample misses the extremum by up to half a minute: 4 K (π δ/8)²/2 with
+        // δ = 1/120 h is 2e-5 K near the minimum (and less near the maximum).
+        assert!(
+            (tmin.0 - (263.15 - 4.0)).abs() < 1e-4 && (tmax.0 - (263.15 + 4.0)).abs() < 1e-4,
+            "{tmin:?} {tmax:?}"
+        );
         // The case starts at 08:40 Beijing time = 00:40 UTC.
         assert!((solar(WINTER_START_S) - (40.0 / 60.0 + lon / 15.0)).abs() < 1e-9);
     }

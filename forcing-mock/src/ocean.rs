@@ -484,10 +484,19 @@ mod tests {
         let g = bay();
         let land = land_of(&o, &g);
         let set = o.fields(&g, &land, DEFAULT_TIDE_REFERENCE_S + 7_000.0);
+        let t_f = 273.15 - 1.73;
         for f in &set.fields {
             for (i, &x) in f.data.iter().enumerate() {
                 match (land[i], f.name.as_str()) {
-                    (_, "t_freeze" | "sst") => assert_eq!(x, 273.15 - 1.73),
+                    (_, "t_freeze") | (true, "sst") => assert_eq!(x, t_f),
+                    (false, "sst") => {
+                        // At freezing within 110 km of the bay head along the axis, then 1 K
+                        // per 100 km warmer.
+                        let (lon, lat) = crate::grids::node_lon_lat(&g)[i];
+                        let s = o.axis_distance_m(lon, lat);
+                        let want = t_f + 1e-5 * (s - 110e3).max(0.0);
+                        assert!((x - want).abs() < 1e-9, "{x} vs {want} at s = {s} m");
+                    }
                     (true, _) => assert_eq!(x, 0.0, "{} on land", f.name),
                     (false, "q_ocean") => assert_eq!(x, 2.0),
                     _ => {}

@@ -468,3 +468,65 @@ fn the_default_48_h_run_writes_every_output_and_shows_the_papers_behaviour() {
     assert!(n > 0.0 && n > d, "night {n} m/h, day {d} m/h");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The particle count `seaice check` reports for a scene.
+fn particles_of(scene: &Path) -> usize {
+    let (ok, text) = seaice(&["check", scene.to_str().unwrap()], &[]);
+    assert!(ok, "{text}");
+    let line = text.lines().find(|l| l.contains(" particles of ")).unwrap();
+    let n = line.split("; ").nth(1).unwrap().split(' ').next().unwrap();
+    n.parse().unwrap()
+}
+
+#[test]
+fn initial_ice_comes_from_a_previous_run_netcdf_or_from_grid_text_files() {
+    let dir = tmp("initial");
+    let out = dir.join("first");
+    let run = unique_run_id("initial");
+    let (ok, text) = seaice(
+        &["run", "--steps", "1", "--run-id", &run, "--out", out.to_str().unwrap()],
+        &[],
+    );
+    assert!(ok, "{text}");
+    let synthetic = particles_of(&common::repo().join("scenes/liaodong-bay.toml"));
+    let nc = scene(
+        &dir,
+        "from-nc.toml",
+        &[(
+            "initial = \"synthetic\"",
+            &format!("initial = \"netcdf\"\nnetcdf_file = \"{}\"", out.join("ice.nc").display()),
+        )],
+    );
+    let from_nc = particles_of(&nc);
+    // The ice after an hour, sampled back from the 0.02° output grid onto the 2 km lattice:
+    // about as many particles as the synthetic start (its edge moved and frazil grew).
+    assert!(
+        (from_nc as f64) > 0.8 * synthetic as f64 && (from_nc as f64) < 1.3 * synthetic as f64,
+        "{from_nc} from the NetCDF, {synthetic} synthetic"
+    );
+    // Grid text files (data/README.md format): ice 0.2 m, N = 0.8 in the NE quarter of a
+    // 2 × 2 grid over the box, none elsewhere.
+    let grid = |v: [f64; 4]| {
+        format!(
+            "# nx: 2\n# ny: 2\n# lon0: 120.25\n# lat0: 39.275\n# dlon: 1.5\n# dlat: 1.15\n{} {}\n{} {}\n",
+            v[0], v[1], v[2], v[3]
+        )
+    };
+    std::fs::write(dir.join("h.txt"), grid([0.0, 0.0, 0.0, 0.2])).unwrap();
+    std::fs::write(dir.join("n.txt"), grid([0.0, 0.0, 0.0, 0.8])).unwrap();
+    let files = scene(
+        &dir,
+        "from-files.toml",
+        &[(
+            "initial = \"synthetic\"",
+            "initial = \"files\"\nthickness_file = \"h.txt\"\nconcentration_file = \"n.txt\"",
+        )],
+    );
+    let n = particles_of(&files);
+    assert!(n > 500 && n < synthetic, "{n}");
+    // A concentration above 1 is refused naming the file and line.
+    std::fs::write(dir.join("n.txt"), grid([0.0, 0.0, 0.0, 1.8])).unwrap();
+    let (ok, text) = seaice(&["check", files.to_str().unwrap()], &[]);
+    assert!(!ok);
+    assert!(text.contains("n.txt:8:") && text.contains("1.8"), "{text}");
+}

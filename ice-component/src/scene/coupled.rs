@@ -82,6 +82,7 @@ struct RawIce {
     lat_deg: Option<f64>,
     thickness_file: Option<PathBuf>,
     concentration_file: Option<PathBuf>,
+    netcdf_file: Option<PathBuf>,
     surface_temperature_k: Option<f64>,
 }
 
@@ -221,6 +222,68 @@ pub fn synthetic_fig1(lon: f64, lat: f64) -> Option<(f64, f64)> {
     }
     let s = ((lat - 39.9) / 1.0).clamp(0.0, 1.0);
     Some((0.05 + 0.25 * s, 0.3 + 0.6 * s))
+}
+
+/// Initial ice read from a NetCDF file: thickness and concentration on a regular lon/lat grid.
+struct InitialGrid {
+    lon: Vec<f64>,
+    lat: Vec<f64>,
+    h: Vec<f64>,
+    n: Vec<f64>,
+}
+
+impl InitialGrid {
+    /// Thickness and concentration of the nearest node, `None` outside the grid or where a
+    /// value is missing (fill value, NaN).
+    fn at(&self, lon: f64, lat: f64) -> Option<(f64, f64)> {
+        let near = |v: &[f64], x: f64| -> Option<usize> {
+            let (first, last) = (*v.first()?, *v.last()?);
+            let d = if v.len() > 1 { (last - first) / (v.len() - 1) as f64 } else { 1.0 };
+            let i = ((x - first) / d).round();
+            (i >= 0.0 && i < v.len() as f64).then_some(i as usize)
+        };
+        let (i, j) = (near(&self.lon, lon)?, near(&self.lat, lat)?);
+        let k = j * self.lon.len() + i;
+        let ok = |v: f64| v.is_finite() && v.abs() < 1e30;
+        (ok(self.h[k]) && ok(self.n[k])).then(|| (self.h[k], self.n[k]))
+    }
+}
+
+/// Reads `lon`, `lat`, `sea_ice_thickness` (m) and `sea_ice_area_fraction` from a CF NetCDF
+/// file (classic or 64-bit offset), on (lat, lon) or (time, lat, lon) — the last time is taken,
+/// so an `ice.nc` of a previous run can start a new one. Values are checked (0-20 m, 0-1).
+fn read_initial_netcdf(path: &Path) -> Result<InitialGrid, String> {
+    let mut r = netcdf3::FileReader::open(path).map_err(|e| format!("cannot read {}: {e:?}", path.display()))?;
+    let mut read = |name: &str| r.read_var_f64(name).map_err(|e| format!("variable {name:?}: {e:?}"));
+    let (lon, lat) = (read("lon")?, read("lat")?);
+    let (h, n) = (read("sea_ice_thickness")?, read("sea_ice_area_fraction")?);
+    let plane = lon.len() * lat.len();
+    if plane == 0 || h.len() % plane != 0 || n.len() != h.len() {
+        return Err(format!(
+            "sea_ice_thickness ({}) and sea_ice_area_fraction ({}) must be lat × lon ({} × {}) per time",
+            h.len(),
+            n.len(),
+            lat.len(),
+            lon.len()
+        ));
+    }
+    let monotone = |v: &[f64]| v.windows(2).all(|w| w[1] > w[0]) && v.iter().all(|x| x.is_finite());
+    if !monotone(&lon) || !monotone(&lat) {
+        return Err("lon and lat must be finite and increasing".into());
+    }
+    let last = h.len() / plane - 1;
+    let (h, n) = (h[last * plane..].to_vec(), n[last * plane..].to_vec());
+    for (name, v, hi) in [("sea_ice_thickness", &h, 20.0), ("sea_ice_area_fraction", &n, 1.0)] {
+        if let Some(k) = v.iter().position(|x| x.is_finite() && x.abs() < 1e30 && !(0.0..=hi).contains(x)) {
+            return Err(format!(
+                "{name} at lon {}, lat {} is {}: must lie in [0, {hi}]",
+                lon[k % lon.len()],
+                lat[k / lon.len()],
+                v[k]
+            ));
+        }
+    }
+    Ok(InitialGrid { lon, lat, h, n })
 }
 
 /// Default coupling interval, s.
@@ -583,11 +646,30 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
                 },
             )
         }
+        "netcdf" => {
+            let f = ice.netcdf_file.as_ref().ok_or_else(|| {
+                c.field(
+                    "ice.netcdf_file",
+                    "(missing)",
+                    "ice.initial = \"netcdf\" needs a CF NetCDF file with lon, lat, sea_ice_thickness and sea_ice_area_fraction",
+                )
+            })?;
+            let g = read_initial_netcdf(&base.join(f))
+                .map_err(|e| c.field("ice.netcdf_file", f.display(), &e))?;
+            Particles::seed_lattice(x0, y0, nx, ny, spacing, sml_factor, thermo.rho_ice, &|x, y| {
+                if domain.is_land(x, y) {
+                    return None;
+                }
+                let (lon, lat) = projection.inverse(x, y);
+                let (h, n) = g.at(lon, lat)?;
+                (h > 0.0 && n > 0.0).then_some((h, n.min(n_max)))
+            })
+        }
         other => {
             return Err(c.field(
                 "ice.initial",
                 other,
-                "must be \"synthetic\" (Fig. 1-like), \"uniform\", \"point\" or \"files\"",
+                "must be \"synthetic\" (Fig. 1-like), \"uniform\", \"point\", \"files\" or \"netcdf\"",
             ));
         }
     };
