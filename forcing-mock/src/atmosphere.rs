@@ -23,9 +23,10 @@
 //!     `h' = (h − 6) mod 24`: `D = −cos(π h'/8)` for `h' < 8`, else `D = cos(π (h' − 8)/16)`;
 //!   - air temperature `T = 263.15 K + 4 K · D − 1 K/° · clamp(φ − 40.5°, −2°, 2°)` (mean
 //!     −10 °C, ±4 K, colder towards the land at the bay head);
-//!   - northerly wind of speed `S = 7 + 1.5 sin(2π τ/48 h) + 0.5 tanh((40.5° − φ)/0.5°)` m/s
-//!     (5-9 m/s; stronger towards the open sea in the south) from the direction
-//!     `dir = 20° sin(2π τ/48 h)` (a slow synoptic swing N → NNE → N → NNW → N);
+//!   - wind of speed `S = 4.5 + 1.5 sin(2π τ/48 h) + 0.5 tanh((40.5° − φ)/0.5°)` m/s
+//!     (2.5-6.5 m/s; stronger towards the open sea in the south) from the direction
+//!     `dir = 90° sin(2π τ/48 h)` (a synoptic swing N → E → N → W → N: the wind drift goes back
+//!     and forth as well, with a net southward drift of ≈ 0.05 m/s);
 //!     `u = −S sin(dir)`, `v = −S cos(dir)`;
 //!   - specific humidity at 70 % relative humidity over ice,
 //!     `q = 0.7 · (1.16378e7/ρ_a) exp(−5897.8/T)`, ρ_a = 1.29 kg/m³ (PHYSICS.md §3.2;
@@ -334,8 +335,8 @@ pub fn analytic_winter(lon_deg: f64, lat_deg: f64, t_s: f64) -> NodeWeather {
     let t_air = WINTER_T_MEAN_K + WINTER_T_DIURNAL_K * winter_diurnal_shape(solar_hour)
         - 1.0 * (lat_deg - 40.5).clamp(-2.0, 2.0);
     let synoptic = 2.0 * PI * tau / (48.0 * 3600.0);
-    let speed = 7.0 + 1.5 * synoptic.sin() + 0.5 * ((40.5 - lat_deg) / 0.5).tanh();
-    let dir = (20.0 * synoptic.sin()).to_radians();
+    let speed = 4.5 + 1.5 * synoptic.sin() + 0.5 * ((40.5 - lat_deg) / 0.5).tanh();
+    let dir = (90.0 * synoptic.sin()).to_radians();
     NodeWeather {
         u_wind: -speed * dir.sin(),
         v_wind: -speed * dir.cos(),

@@ -427,10 +427,10 @@ fn the_default_48_h_run_writes_every_output_and_shows_the_papers_behaviour() {
                 .map(|k| f[t * nx * ny + k]),
         )
     };
-    // Thickest in the north of the bay: the northerly wind carries the pack ≈ 30 km south in
-    // 48 h and opens a polynya of new thin ice at the coast itself, so the thick ice lies
-    // between 40.3°N and 40.8°N, thicker than at the ice edge (south of 40.2°N).
-    let north = at(&h, last, &|_, la| (40.3..40.8).contains(&la));
+    // Thickest near the north coast: the net northerly wind carries the pack ≈ 10 km south in
+    // 48 h and opens a narrow polynya of new thin ice at the coast itself, so the thick ice
+    // lies between 40.4°N and 40.8°N, thicker than at the ice edge (south of 40.2°N).
+    let north = at(&h, last, &|_, la| (40.4..40.8).contains(&la));
     let south = at(&h, last, &|lo, la| la < 40.2 && lo > 120.8);
     assert!(north > south + 0.03, "north {north} m, south {south} m");
     // Carried back and forth by the tide: the flow along the bay axis (30° from north) over
@@ -445,27 +445,57 @@ fn the_default_48_h_run_writes_every_output_and_shows_the_papers_behaviour() {
     // Drifting with the northerly wind: the mean over the run is southward.
     let v_mean = mean((0..nt).map(|t| at(&v, t, &near)));
     assert!(v_mean < 0.0, "{v_mean}");
-    // JZ20-2: growth at night, slower growth (or thinning) by day: the thermodynamic change
-    // of the station's column over each hour (drift changes which particle is nearest, so
-    // the thickness itself also carries advection). Local solar time ≈ UTC + 8.1 h.
+    // JZ20-2: the surface loses heat at night and gains by day; the basal growth that follows
+    // lags the surface by the diurnal wave's travel through the ice (phase lag z/δ at depth z,
+    // δ = √(2κ/ω) ≈ 0.1 m with the brine heat capacity at −5 °C: ≈ 2 rad ≈ 7.6 h at the base
+    // of 0.2 m ice), so growth is fastest in the morning and slowest in the evening, after
+    // the day's warming has reached the base. Hourly thermodynamic change of the station's
+    // column, binned by local solar time (≈ UTC + 8.1 h).
     let st = out.join("station-jz202.nc");
-    let (top, bottom, time) = (
+    let (top, bottom, time, net) = (
         read_var(&st, "dh_top"),
         read_var(&st, "dh_bottom"),
         read_var(&st, "time"),
+        read_var(&st, "net_surface"),
     );
+    let mut growth = [(0.0, 0usize); 24];
     let (mut night, mut day) = (Vec::new(), Vec::new());
     for k in 1..time.len() {
-        let local = ((time[k] / 3600.0 + 8.1) % 24.0 + 24.0) % 24.0;
-        let dh = top[k] + bottom[k];
+        // The hour the interval ending at time[k] covers, in local solar time.
+        let local = (((time[k] - 1800.0) / 3600.0 + 8.1) % 24.0 + 24.0) % 24.0;
+        let b = &mut growth[local as usize % 24];
+        b.0 += top[k] + bottom[k];
+        b.1 += 1;
         if !(4.0..=20.0).contains(&local) {
-            night.push(dh);
+            night.push(net[k]);
         } else if (10.0..=15.0).contains(&local) {
-            day.push(dh);
+            day.push(net[k]);
         }
     }
     let (n, d) = (mean(night.into_iter()), mean(day.into_iter()));
-    assert!(n > 0.0 && n > d, "night {n} m/h, day {d} m/h");
+    assert!(
+        n < -50.0 && d > n + 80.0,
+        "net surface flux: night {n} W/m², day {d} W/m²"
+    );
+    let rate: Vec<f64> = growth.iter().map(|(s, c)| s / (*c).max(1) as f64).collect();
+    let argmax = (0..24)
+        .max_by(|&a, &b| rate[a].total_cmp(&rate[b]))
+        .unwrap();
+    let argmin = (0..24)
+        .min_by(|&a, &b| rate[a].total_cmp(&rate[b]))
+        .unwrap();
+    assert!(
+        (4..=12).contains(&argmax),
+        "fastest growth at {argmax} h local: {rate:?}"
+    );
+    assert!(
+        (16..=23).contains(&argmin),
+        "slowest growth at {argmin} h local: {rate:?}"
+    );
+    assert!(
+        rate.iter().all(|r| *r > 0.0),
+        "it grows all day in this cold: {rate:?}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -484,7 +514,15 @@ fn initial_ice_comes_from_a_previous_run_netcdf_or_from_grid_text_files() {
     let out = dir.join("first");
     let run = unique_run_id("initial");
     let (ok, text) = seaice(
-        &["run", "--steps", "1", "--run-id", &run, "--out", out.to_str().unwrap()],
+        &[
+            "run",
+            "--steps",
+            "1",
+            "--run-id",
+            &run,
+            "--out",
+            out.to_str().unwrap(),
+        ],
         &[],
     );
     assert!(ok, "{text}");
@@ -494,7 +532,10 @@ fn initial_ice_comes_from_a_previous_run_netcdf_or_from_grid_text_files() {
         "from-nc.toml",
         &[(
             "initial = \"synthetic\"",
-            &format!("initial = \"netcdf\"\nnetcdf_file = \"{}\"", out.join("ice.nc").display()),
+            &format!(
+                "initial = \"netcdf\"\nnetcdf_file = \"{}\"",
+                out.join("ice.nc").display()
+            ),
         )],
     );
     let from_nc = particles_of(&nc);

@@ -238,7 +238,11 @@ impl InitialGrid {
     fn at(&self, lon: f64, lat: f64) -> Option<(f64, f64)> {
         let near = |v: &[f64], x: f64| -> Option<usize> {
             let (first, last) = (*v.first()?, *v.last()?);
-            let d = if v.len() > 1 { (last - first) / (v.len() - 1) as f64 } else { 1.0 };
+            let d = if v.len() > 1 {
+                (last - first) / (v.len() - 1) as f64
+            } else {
+                1.0
+            };
             let i = ((x - first) / d).round();
             (i >= 0.0 && i < v.len() as f64).then_some(i as usize)
         };
@@ -253,8 +257,12 @@ impl InitialGrid {
 /// file (classic or 64-bit offset), on (lat, lon) or (time, lat, lon) — the last time is taken,
 /// so an `ice.nc` of a previous run can start a new one. Values are checked (0-20 m, 0-1).
 fn read_initial_netcdf(path: &Path) -> Result<InitialGrid, String> {
-    let mut r = netcdf3::FileReader::open(path).map_err(|e| format!("cannot read {}: {e:?}", path.display()))?;
-    let mut read = |name: &str| r.read_var_f64(name).map_err(|e| format!("variable {name:?}: {e:?}"));
+    let mut r = netcdf3::FileReader::open(path)
+        .map_err(|e| format!("cannot read {}: {e:?}", path.display()))?;
+    let mut read = |name: &str| {
+        r.read_var_f64(name)
+            .map_err(|e| format!("variable {name:?}: {e:?}"))
+    };
     let (lon, lat) = (read("lon")?, read("lat")?);
     let (h, n) = (read("sea_ice_thickness")?, read("sea_ice_area_fraction")?);
     let plane = lon.len() * lat.len();
@@ -273,8 +281,14 @@ fn read_initial_netcdf(path: &Path) -> Result<InitialGrid, String> {
     }
     let last = h.len() / plane - 1;
     let (h, n) = (h[last * plane..].to_vec(), n[last * plane..].to_vec());
-    for (name, v, hi) in [("sea_ice_thickness", &h, 20.0), ("sea_ice_area_fraction", &n, 1.0)] {
-        if let Some(k) = v.iter().position(|x| x.is_finite() && x.abs() < 1e30 && !(0.0..=hi).contains(x)) {
+    for (name, v, hi) in [
+        ("sea_ice_thickness", &h, 20.0),
+        ("sea_ice_area_fraction", &n, 1.0),
+    ] {
+        if let Some(k) = v
+            .iter()
+            .position(|x| x.is_finite() && x.abs() < 1e30 && !(0.0..=hi).contains(x))
+        {
             return Err(format!(
                 "{name} at lon {}, lat {} is {}: must lie in [0, {hi}]",
                 lon[k % lon.len()],
@@ -656,14 +670,23 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
             })?;
             let g = read_initial_netcdf(&base.join(f))
                 .map_err(|e| c.field("ice.netcdf_file", f.display(), &e))?;
-            Particles::seed_lattice(x0, y0, nx, ny, spacing, sml_factor, thermo.rho_ice, &|x, y| {
-                if domain.is_land(x, y) {
-                    return None;
-                }
-                let (lon, lat) = projection.inverse(x, y);
-                let (h, n) = g.at(lon, lat)?;
-                (h > 0.0 && n > 0.0).then_some((h, n.min(n_max)))
-            })
+            Particles::seed_lattice(
+                x0,
+                y0,
+                nx,
+                ny,
+                spacing,
+                sml_factor,
+                thermo.rho_ice,
+                &|x, y| {
+                    if domain.is_land(x, y) {
+                        return None;
+                    }
+                    let (lon, lat) = projection.inverse(x, y);
+                    let (h, n) = g.at(lon, lat)?;
+                    (h > 0.0 && n > 0.0).then_some((h, n.min(n_max)))
+                },
+            )
         }
         other => {
             return Err(c.field(
