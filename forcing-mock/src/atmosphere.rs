@@ -526,9 +526,10 @@ mod tests {
             for (lon, lat) in node_lon_lat(&g) {
                 let w = a.at(lon, lat, t);
                 let s = w.u_wind.hypot(w.v_wind);
-                assert!((5.0..=9.0).contains(&s), "speed {s}");
-                // Northerly: the wind blows towards the south.
-                assert!(w.v_wind < 0.0);
+                assert!((2.5..=6.5).contains(&s), "speed {s}");
+                // From the northern half of the compass (N → E → N → W → N): never towards
+                // the north.
+                assert!(w.v_wind <= 1e-12, "{}", w.v_wind);
                 assert!((255.0..=271.0).contains(&w.t_air), "{}", w.t_air);
                 let rh = w.q_air / q_sat_ice(w.t_air);
                 assert!((rh - 0.7).abs() < 1e-12);

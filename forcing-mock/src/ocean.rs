@@ -610,3 +610,32 @@ mod tests {
         assert!(toml::from_str::<Scene>("[ocean]\ntide_period_s = 1.0\n").is_err());
     }
 }
+
+/// The grid of the diagnostic ocean (`seaice ocean` without a scene): the cells of the Bohai
+/// land/sea mask of `data/` (600 × 480 cells of 1/120°, 117.5-122.5°E, 37-41°N, cell centres).
+pub fn bohai_mask_grid() -> interfaces::Grid {
+    interfaces::Grid::LonLat {
+        // As the mask file's header writes them.
+        lon0_deg: 117.504_166_666_666_7,
+        lat0_deg: 37.004_166_666_666_7,
+        dlon_deg: 1.0 / 120.0,
+        dlat_deg: 1.0 / 120.0,
+        nx: 600,
+        ny: 480,
+    }
+}
+
+/// Start of the paper's case, 2000-01-24T00:40:00Z (08:40 Beijing time), s since 1970 UTC.
+pub const CASE_START_S: f64 = 948_674_400.0;
+
+#[cfg(test)]
+mod diagnostic_tests {
+    #[test]
+    fn the_diagnostic_grid_and_start_are_the_mask_grid_and_the_case_start() {
+        assert_eq!(super::bohai_mask_grid(), interfaces::testkit::bohai_grid());
+        assert_eq!(
+            crate::time::parse_utc("2000-01-24T00:40:00Z").unwrap(),
+            super::CASE_START_S
+        );
+    }
+}

@@ -140,6 +140,8 @@ pub struct Dynamics {
     rebuilds: usize,
     /// Drift since the pair list was built, measured by the last integration.
     drift: Option<Drift>,
+    /// The particle set changed outside the step (removals, additions): rebuild the pairs.
+    rebuild: bool,
     vol: Vec<f64>,
     density: DensityScratch,
     s_over_m2: Vec<[f64; 3]>,
@@ -172,6 +174,7 @@ impl Dynamics {
             pairs: PairList::default(),
             rebuilds: 0,
             drift: None,
+            rebuild: false,
             vol: Vec::new(),
             density: DensityScratch::default(),
             s_over_m2: Vec::new(),
@@ -243,14 +246,16 @@ impl Dynamics {
     /// have moved more than its skin allows, otherwise re-evaluated in place.
     pub fn neighbours(&mut self, p: &Particles) {
         // The last integration measured the drift on its way (when no particle left since).
-        let stale = match self.drift.take() {
-            Some(d) if self.pairs.built_for() == p.len() => {
-                self.pairs.is_stale_after(&d, self.kernel.support())
-            }
-            _ => self
-                .pairs
-                .is_stale(&p.x, &p.y, &p.sml, self.kernel.support()),
-        };
+        let forced = std::mem::take(&mut self.rebuild);
+        let stale = forced
+            || match self.drift.take() {
+                Some(d) if self.pairs.built_for() == p.len() => {
+                    self.pairs.is_stale_after(&d, self.kernel.support())
+                }
+                _ => self
+                    .pairs
+                    .is_stale(&p.x, &p.y, &p.sml, self.kernel.support()),
+            };
         // The concrete kernel, so its evaluation inlines into the pair loops.
         fn update<K: Kernel>(d: &mut Dynamics, p: &Particles, k: &K, stale: bool) {
             if stale {
@@ -266,6 +271,15 @@ impl Dynamics {
             KernelChoice::Gaussian { cutoff } => update(self, p, &Gaussian::new(cutoff), stale),
             KernelChoice::WendlandC2 => update(self, p, &WendlandC2, stale),
         }
+    }
+
+    /// Tells the dynamics the particle set changed outside its step (particles removed or
+    /// added, indices shifted): the next neighbour stage rebuilds the pair list. Without this a
+    /// removal and an addition in one step would leave the count equal and the stored pairs
+    /// pointing at other particles.
+    pub fn particles_changed(&mut self) {
+        self.rebuild = true;
+        self.drift = None;
     }
 
     /// Times the neighbour list was rebuilt (rather than re-evaluated).

@@ -254,3 +254,94 @@ fn sublimation_takes_ice_from_the_top_at_q_e_over_rho_l_sub() {
         "{diff} vs {expected}"
     );
 }
+
+/// A 6 × 6 lattice of 2 km particles of `h` m at N = 0.8 over the open box's nodes.
+fn ice_box(h: f64, latent: LatentHeat) -> IceModel {
+    let mut m = open_box(latent);
+    let mut p = Particles::default();
+    for k in 0..36 {
+        let (x, y) = (
+            (k % 6) as f64 * 2000.0 - 1000.0,
+            (k / 6) as f64 * 2000.0 - 1000.0,
+        );
+        p.push(x, y, 917.0 * 0.8 * h * 4e6, h, 0.8, 2000.0);
+    }
+    ice_component::sph::density::initialise(&mut p, m.dynamics.kernel.as_ref());
+    let thermo = m.thermo.clone();
+    m.columns = p
+        .thickness
+        .iter()
+        .map(|&h| Column::linear(&thermo, h, -10.0))
+        .collect();
+    m.last = vec![Default::default(); p.len()];
+    m.diag = vec![Default::default(); p.len()];
+    m.budget.initial = p.total_mass();
+    m.particles = p;
+    m
+}
+
+/// Σ over the grid of a rate field × cell area × interval.
+fn grid_total(set: &interfaces::FieldSet, name: &str, cell: f64, interval: f64) -> f64 {
+    set.get(name).unwrap().data.iter().sum::<f64>() * cell * interval
+}
+
+#[test]
+fn the_feedback_to_the_ocean_holds_the_particles_fresh_water_to_round_off() {
+    use ice_component::coupling::coupled_loop::feedback;
+    use ice_component::coupling::peers::Role;
+    use ice_component::coupling::regrid::PeerGrid;
+    let wire = interfaces::Grid::LonLat {
+        lon0_deg: 120.8,
+        lat0_deg: 40.3,
+        dlon_deg: 1.0 / 30.0,
+        dlat_deg: 1.0 / 30.0,
+        nx: 12,
+        ny: 12,
+    };
+    // Freezing: basal growth and frazil (joining the particles and pooling at far nodes).
+    let mut m = ice_box(0.05, LatentHeat::Enthalpy);
+    let g = PeerGrid::new(&wire, &m.projection, &|_, _| true).unwrap();
+    let f = cold_box_forcing(None);
+    let span = 3600.0;
+    m.step(&f, NIGHT, NIGHT + span).unwrap();
+    let fb = feedback(&m, &f, Role::Ocean, &g, span);
+    let fw = grid_total(&fb, "fw_flux", g.cell_area, span);
+    let b = m.budget;
+    let taken = b.basal - b.surface_melt + b.new_ice - 917.0 * m.nodes.pooled();
+    assert!(taken > 0.0);
+    assert!(
+        (fw + taken).abs() < 1e-9 * taken,
+        "grid {fw} kg vs particles −{taken} kg"
+    );
+    // Melting out: thin ice under hot, humid air and sun melts away within the hour; the
+    // particles that left still deliver their melt water.
+    let hot = {
+        let mut h = cold_box_forcing(None);
+        h.atmosphere.t_air_k = uniform(300.0);
+        h.atmosphere.q_air = uniform(0.02);
+        h.atmosphere.sw_down = uniform(800.0);
+        h.atmosphere.lw_down = uniform(400.0);
+        h.seal();
+        h
+    };
+    // ≈ 1.5 kW/m² into 1 cm of ice (3 MJ/m² to melt): gone within the two hours.
+    let mut m = ice_box(0.01, LatentHeat::Enthalpy);
+    m.settings.new_ice.enabled = false;
+    let span = 2.0 * span;
+    m.step(&hot, NIGHT, NIGHT + span).unwrap();
+    assert!(
+        m.particles.len() < 36,
+        "some particles melt out: {}",
+        m.particles.len()
+    );
+    assert!(!m.departed.is_empty());
+    let fb = feedback(&m, &hot, Role::Ocean, &g, span);
+    let fw = grid_total(&fb, "fw_flux", g.cell_area, span);
+    let b = m.budget;
+    let given = b.surface_melt - b.basal;
+    assert!(given > 0.0);
+    assert!(
+        (fw - given).abs() < 1e-9 * given,
+        "grid {fw} kg vs particles {given} kg"
+    );
+}

@@ -1,16 +1,16 @@
-//! The coupled run without a scene (for now the analytic ocean against the ice side of the
-//! coupling loop on the 600×480 Bohai grid), and each role started alone.
+//! How a process reaches the bus ([`BusChoice`]), and the ocean-only diagnostic roles
+//! (`seaice ice` / `seaice ocean` without `--scene`: the uniform M2 ocean on the 600×480 Bohai
+//! mask grid against the ice-at-rest feedback), which the bus-fault tests drive. The coupled
+//! run itself is [`super::coupled_run`].
 
-use std::ffi::OsString;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{Context, Result};
 use forcing_mock::driver::{ForcingPlan, run_forcing};
 use forcing_mock::ocean::{OceanParams, ocean_fields};
 use interfaces::transport::{self, TransportConfig, zenoh::ZenohConfig};
-use interfaces::{Backend, ComponentName, Direction, RunId, testkit};
+use interfaces::{Backend, ComponentName, Direction, RunId};
 
-use super::supervise::{Supervised, watch};
 use crate::coupling::ice_loop::run_ice_loop;
 
 /// Default longest wait for any message, s.
@@ -53,82 +53,7 @@ pub struct PlanChoice {
     pub interval_s: f64,
 }
 
-fn free_port() -> Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port())
-}
-
-/// `seaice run` without a scene: ocean and ice as supervised processes.
-pub fn run_coupled(bus: &BusChoice, plan: &PlanChoice) -> Result<()> {
-    let exe = std::env::current_exe().context("locating the seaice executable")?;
-    let common = |role: &str| -> Vec<OsString> {
-        [
-            role,
-            "--transport",
-            bus.transport.as_str(),
-            "--run-id",
-            bus.run.as_str(),
-            "--timeout",
-            &bus.timeout.as_secs_f64().to_string(),
-        ]
-        .iter()
-        .map(OsString::from)
-        .collect()
-    };
-    let (mut ice_args, mut ocean_args) = (common("ice"), common("ocean"));
-    ocean_args.extend(
-        [
-            "--steps".to_owned(),
-            plan.steps.to_string(),
-            "--interval".into(),
-            plan.interval_s.to_string(),
-        ]
-        .map(OsString::from),
-    );
-    if bus.transport == Backend::Zenoh {
-        // The ice listens (on --listen if given, else a free loopback port); the ocean connects.
-        let hub = match bus.listen.first() {
-            Some(e) => e.clone(),
-            None => format!("tcp/127.0.0.1:{}", free_port()?),
-        };
-        ice_args.extend(["--listen".into(), OsString::from(&hub)]);
-        ocean_args.extend(["--connect".into(), OsString::from(hub)]);
-    }
-    eprintln!(
-        "seaice run: run id {}, transport {}, {} coupling steps of {} s (ocean ⇄ ice on the 600×480 Bohai grid)",
-        bus.run,
-        bus.transport.as_str(),
-        plan.steps,
-        plan.interval_s
-    );
-    let t0 = Instant::now();
-    let mut procs = vec![
-        Supervised::spawn("ice", &exe, &ice_args)?,
-        Supervised::spawn("ocean", &exe, &ocean_args)?,
-    ];
-    eprintln!(
-        "seaice run: started {}",
-        procs
-            .iter()
-            .map(|p| format!("{} (pid {})", p.name, p.pid()))
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
-    // Every step may take up to the timeout; the whole run gets the start-up and the end on top.
-    let limit = bus.timeout * 2
-        + bus
-            .timeout
-            .saturating_mul(plan.steps.min(u32::MAX as u64) as u32);
-    watch(&mut procs, limit)?;
-    eprintln!(
-        "seaice run: finished in {:.2} s",
-        t0.elapsed().as_secs_f64()
-    );
-    Ok(())
-}
-
-/// `seaice ice`: the ice component alone.
+/// `seaice ice` without a scene: the ocean-only diagnostic loop (ice at rest).
 pub fn run_ice(bus: &BusChoice) -> Result<()> {
     let mut t = bus.open(ComponentName::ice())?;
     let s = run_ice_loop(t.as_mut(), bus.timeout)?;
@@ -141,19 +66,19 @@ pub fn run_ice(bus: &BusChoice) -> Result<()> {
     Ok(())
 }
 
-/// `seaice ocean`: the analytic ocean alone.
+/// `seaice ocean` without a scene: the uniform M2 diagnostic ocean.
 pub fn run_ocean(bus: &BusChoice, plan: &PlanChoice) -> Result<()> {
     let mut t = bus.open(ComponentName::ocean())?;
     let p = OceanParams {
-        tide_phase_time_s: testkit::CASE_START_S,
+        tide_phase_time_s: forcing_mock::ocean::CASE_START_S,
         ..OceanParams::default()
     };
-    let grid = testkit::bohai_grid();
+    let grid = forcing_mock::ocean::bohai_mask_grid();
     let fp = ForcingPlan {
         provides: Direction::OceanToIce,
         feedback: Direction::IceToOcean,
         grid: grid.clone(),
-        start_time_s: testkit::CASE_START_S,
+        start_time_s: forcing_mock::ocean::CASE_START_S,
         interval_s: plan.interval_s,
         steps: plan.steps,
         timeout: bus.timeout,

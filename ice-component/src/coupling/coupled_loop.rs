@@ -3,7 +3,7 @@
 //!
 //! 1. read each peer's handshake and check it: it provides every field the ice asks of it with
 //!    the catalogue's unit, announces a grid the ice can use, and runs the scene's schedule
-//!    (coupling interval, start; its end not before the scene's); then announce the ice's own
+//!    (coupling interval, start and end); then announce the ice's own
 //!    handshake (what it provides to each peer, exactly the fields it needs, its output grid,
 //!    the scene's schedule);
 //! 2. for every step k: receive each peer's fields of t_k (in [`Role::ALL`] order), check them
@@ -117,6 +117,18 @@ pub enum CoupledError {
         peer: ComponentName,
         /// Why.
         source: ProtocolError,
+    },
+    /// A peer's message lacks a field it announced and the ice needs.
+    #[error(
+        "step {step}: the {peer}'s forcing lacks {field:?}, which its handshake provides and the ice needs"
+    )]
+    FieldAbsent {
+        /// Peer.
+        peer: ComponentName,
+        /// Field.
+        field: String,
+        /// Step.
+        step: u64,
     },
     /// A peer finished before the scene's end.
     #[error("the {peer} finished at step {step}; the scene runs {steps} steps")]
@@ -317,8 +329,9 @@ fn check_handshake(
     if (hs.start_time_s - scene.start_s).abs() > tol {
         return Err(schedule_err("start_time_s", hs.start_time_s, scene.start_s));
     }
+    // The ice's scene sets the end; a peer that runs on would send forcing past it.
     let end = scene.start_s + scene.duration_s;
-    if hs.end_time_s < end - tol {
+    if (hs.end_time_s - end).abs() > tol {
         return Err(schedule_err("end_time_s", hs.end_time_s, end));
     }
     let grid = hs
@@ -454,9 +467,10 @@ fn coupled_loop(
                     if peer.need.fields.contains(&"q_ocean") {
                         o.q_ocean = g.field(set, "q_ocean", 3);
                     }
-                    if peer.need.fields.contains(&"sst") {
-                        o.sst = g.field(set, "sst", 3);
-                    }
+                    // Used when present (not required): new ice only where the water is at
+                    // its freezing point.
+                    o.sst = g.field(set, "sst", 3);
+                    o.t_freeze = g.field(set, "t_freeze", 3);
                 }
                 Role::Atmosphere => {
                     let a = &mut forcing.atmosphere;
@@ -477,7 +491,14 @@ fn coupled_loop(
         times.model += clock.elapsed();
         for peer in peers.iter() {
             let clock = Instant::now();
-            let set = feedback(model, &forcing, peer, scene.coupling_interval_s);
+            let g = peer.grid.as_ref().expect("handshake checked");
+            let set = feedback(
+                model,
+                &forcing,
+                peer.need.role,
+                g,
+                scene.coupling_interval_s,
+            );
             times.regrid += clock.elapsed();
             times.bytes_out += set
                 .fields
@@ -598,20 +619,35 @@ fn receive_step(
     }
 }
 
-/// The feedback for `peer`: the particles projected onto its grid (conservative deposit).
+/// The feedback for a peer of `role` on its grid `g`: the particles projected onto it
+/// (conservative deposit), after an interval of `interval_s`.
 ///
-/// Ice → ocean (per unit cell area): `ice_concentration`, the ice-ocean stress
-/// τ = N ρ_w c_w |V − V_w| (V − V_w) on the ocean, the heat into the ocean (the ocean heat flux
-/// the ice took, with opposite sign, plus melt-out heat and shortwave through the ice) and the
-/// fresh water from melt (negative while freezing), all means over the interval.
-/// Ice → atmosphere: `ice_concentration` (per cell area) and, as means over the ice-covered
-/// part of each cell, surface temperature, albedo and the upward sensible, latent and longwave
-/// fluxes; where a cell holds no ice, the open water's freezing point, albedo and emission and
-/// no turbulent flux.
-fn feedback(model: &IceModel, forcing: &Forcing, peer: &Peer, interval_s: f64) -> FieldSet {
-    let g = peer.grid.as_ref().expect("handshake checked");
+/// Ice → ocean, per unit cell area: `ice_concentration` and the ice-ocean stress
+/// τ = N ρ_w c_w |V − V_w| (V − V_w) at the end of the interval; the heat into the ocean (the
+/// ocean heat flux the ice took, with opposite sign, plus melt-out heat and shortwave through
+/// the ice) and the fresh water (every thermodynamic mass change but sublimation, with
+/// opposite sign: negative while freezing), as means over the interval — what the particles
+/// exchanged, integrated over their ice area at each step and time, including particles
+/// that melted out or left during the interval, so the grid's total is the particles'.
+/// Ice → atmosphere: `ice_concentration` (per cell area) and, over the ice-covered part of
+/// each cell, surface temperature (at the end), albedo and the upward sensible, latent and
+/// longwave fluxes (area- and time-weighted means); where a cell holds no ice, the open
+/// water's freezing point, albedo and emission and no turbulent flux.
+pub fn feedback(
+    model: &IceModel,
+    forcing: &Forcing,
+    role: Role,
+    g: &PeerGrid,
+    interval_s: f64,
+) -> FieldSet {
     let p = &model.particles;
-    let dep = Deposit::new(p, model.dynamics.kernel.as_ref(), g);
+    let kernel = model.dynamics.kernel.as_ref();
+    let dep = Deposit::new(p, kernel, g);
+    let mut gone = crate::sph::Particles::default();
+    for d in &model.departed {
+        gone.push(d.x, d.y, 0.0, 0.0, 0.0, d.sml);
+    }
+    let dep_gone = Deposit::new(&gone, kernel, g);
     let rho = model.thermo.rho_ice;
     let area: Vec<f64> = (0..p.len())
         .map(|k| {
@@ -623,33 +659,30 @@ fn feedback(model: &IceModel, forcing: &Forcing, peer: &Peer, interval_s: f64) -
         })
         .collect();
     let ice_area = dep.sum(|k| area[k]);
-    let per_cell = |v: Vec<f64>| -> Vec<f64> { v.into_iter().map(|x| x / dep.cell_area).collect() };
     let conc: Vec<f64> = ice_area
         .iter()
         .map(|a| (a / dep.cell_area).clamp(0.0, 1.0))
         .collect();
     let d = &model.diag;
-    let mean = |k: usize, v: f64| {
-        if d[k].seconds > 0.0 {
-            v / interval_s
-        } else {
-            0.0
-        }
+    let gd = &model.departed;
+    // Σ over alive and departed particles of an extensive quantity.
+    let total = |q: &dyn Fn(&crate::model::ParticleDiag) -> f64| -> Vec<f64> {
+        let a = dep.sum(|k| q(&d[k]));
+        let b = dep_gone.sum(|k| q(&gd[k].diag));
+        a.iter().zip(&b).map(|(x, y)| x + y).collect()
     };
-    let role = peer.need.role;
-    let dir = role.feedback();
+    let per_cell_rate = |v: Vec<f64>| -> Vec<f64> {
+        v.into_iter()
+            .map(|x| x / (dep.cell_area * interval_s))
+            .collect()
+    };
     let t_f = model.thermo.base_temperature + KELVIN;
-    let over_ice = |q: &dyn Fn(usize) -> f64, empty: f64| -> Vec<f64> {
-        let s = dep.sum(|k| area[k] * q(k));
-        s.iter()
-            .zip(&ice_area)
-            .map(|(s, a)| {
-                if *a > 1e-9 * dep.cell_area {
-                    s / a
-                } else {
-                    empty
-                }
-            })
+    let weight = total(&|x| x.area_seconds);
+    let over_ice = |q: &dyn Fn(&crate::model::ParticleDiag) -> f64, empty: f64| -> Vec<f64> {
+        total(q)
+            .iter()
+            .zip(&weight)
+            .map(|(s, w)| if *w > 0.0 { s / w } else { empty })
             .collect()
     };
     let values = |name: &str| -> Vec<f64> {
@@ -658,67 +691,45 @@ fn feedback(model: &IceModel, forcing: &Forcing, peer: &Peer, interval_s: f64) -
             (Role::Ocean, "tau_x_ice_ocean" | "tau_y_ice_ocean") => {
                 let c = model.dynamics.params.rho_water * model.dynamics.params.c_water;
                 let axis = usize::from(name == "tau_y_ice_ocean");
-                per_cell(dep.sum(|k| {
+                dep.sum(|k| {
                     let w = forcing
                         .sample(p.x[k], p.y[k], 0.0)
                         .map_or([0.0; 2], |s| s.current);
                     let (du, dv) = (p.u[k] - w[0], p.v[k] - w[1]);
-                    let s = du.hypot(dv);
-                    area[k] * c * s * [du, dv][axis]
-                }))
+                    area[k] * c * du.hypot(dv) * [du, dv][axis]
+                })
+                .into_iter()
+                .map(|x| x / dep.cell_area)
+                .collect()
             }
-            (Role::Ocean, "q_ice_ocean") => {
-                per_cell(dep.sum(|k| area[k] * mean(k, d[k].heat_to_ocean)))
-            }
-            (Role::Ocean, "fw_flux") => per_cell(dep.sum(|k| area[k] * mean(k, d[k].fresh_water))),
+            (Role::Ocean, "q_ice_ocean") => per_cell_rate(total(&|x| x.heat_to_ocean)),
+            (Role::Ocean, "fw_flux") => per_cell_rate(total(&|x| x.fresh_water)),
             (Role::Atmosphere, "t_surface") => {
-                over_ice(&|k| model.columns[k].t_surface + KELVIN, t_f)
+                let s = dep.sum(|k| area[k] * (model.columns[k].t_surface + KELVIN));
+                s.iter()
+                    .zip(&ice_area)
+                    .map(|(s, a)| if *a > 0.0 { s / a } else { t_f })
+                    .collect()
             }
-            (Role::Atmosphere, "albedo") => over_ice(
-                &|k| {
-                    if d[k].seconds > 0.0 {
-                        d[k].albedo / d[k].seconds
-                    } else {
-                        crate::thermo::radiation::albedo(&model.thermo, p.thickness[k])
-                    }
-                },
-                model.settings.new_ice.albedo_water,
+            (Role::Atmosphere, "albedo") => {
+                over_ice(&|x| x.albedo, model.settings.new_ice.albedo_water)
+            }
+            (Role::Atmosphere, "q_sensible_up") => over_ice(&|x| x.sensible_up, 0.0),
+            (Role::Atmosphere, "q_latent_up") => over_ice(&|x| x.latent_up, 0.0),
+            (Role::Atmosphere, "lw_up") => over_ice(
+                &|x| x.lw_up,
+                model.thermo.emissivity_ice * model.thermo.stefan_boltzmann * t_f.powi(4),
             ),
-            (Role::Atmosphere, "q_sensible_up") => over_ice(&|k| mean(k, d[k].sensible_up), 0.0),
-            (Role::Atmosphere, "q_latent_up") => over_ice(&|k| mean(k, d[k].latent_up), 0.0),
-            (Role::Atmosphere, "lw_up") => {
-                let open =
-                    model.thermo.emissivity_ice * model.thermo.stefan_boltzmann * t_f.powi(4);
-                over_ice(
-                    &|k| {
-                        if d[k].seconds > 0.0 {
-                            d[k].lw_up / d[k].seconds
-                        } else {
-                            let ts = model.columns[k].t_surface + KELVIN;
-                            model.thermo.emissivity_ice * model.thermo.stefan_boltzmann * ts.powi(4)
-                        }
-                    },
-                    open,
-                )
-            }
             _ => vec![0.0; dep.nodes],
         }
     };
     FieldSet {
         grid: g.wire.clone(),
-        fields: catalogue::fields_of(dir)
-            .map(|q| {
-                let mut data = values(q.name);
-                // Stay inside the contract's sanity range (a clamp only ever bites on
-                // concentration rounding above 1).
-                for v in &mut data {
-                    *v = v.clamp(q.min, q.max);
-                }
-                Field {
-                    name: q.name.into(),
-                    unit: q.unit.into(),
-                    data,
-                }
+        fields: catalogue::fields_of(role.feedback())
+            .map(|q| Field {
+                name: q.name.into(),
+                unit: q.unit.into(),
+                data: values(q.name),
             })
             .collect(),
     }

@@ -2,7 +2,7 @@
 //!
 //! | physics | atmosphere | ocean |
 //! |---|---|---|
-//! | thermodynamics | `u_wind`, `v_wind`, `t_air`, `q_air`, `cloud` (+ `sw_down`, `lw_down` used when provided) | `q_ocean`, unless the scene gives the ocean heat flux; `sst` (new ice only where the water is at freezing) when an ocean is needed anyway |
+//! | thermodynamics | `u_wind`, `v_wind`, `t_air`, `q_air`, `cloud` (+ `sw_down`, `lw_down` used when provided) | `q_ocean`, unless the scene gives the ocean heat flux (+ `sst`, `t_freeze` used when provided: new ice only where the water is at its freezing point) |
 //! | dynamics | `u_wind`, `v_wind` | `u_ocean`, `v_ocean`, `ssh` |
 //!
 //! A peer asked for nothing is not needed and not started.
@@ -59,7 +59,7 @@ impl Role {
     /// Fields it may provide that the ice uses when present without requiring them.
     pub fn optional(self) -> &'static [&'static str] {
         match self {
-            Role::Ocean => &[],
+            Role::Ocean => &["sst", "t_freeze"],
             Role::Atmosphere => &["sw_down", "lw_down"],
         }
     }
@@ -92,10 +92,7 @@ pub fn needs(s: &ModelSettings) -> Vec<PeerNeed> {
         }
         ocean.extend(["u_ocean", "v_ocean", "ssh"]);
     }
-    // With an ocean at hand anyway, new ice forms only where its water is at freezing.
-    if s.thermodynamics && s.new_ice.enabled && !ocean.is_empty() {
-        ocean.push("sst");
-    }
+
     [(Role::Ocean, ocean), (Role::Atmosphere, atmosphere)]
         .into_iter()
         .filter(|(_, f)| !f.is_empty())
@@ -128,15 +125,12 @@ mod tests {
         assert_eq!(t[0].role, Role::Atmosphere);
         assert!(!t[0].fields.contains(&"u_ocean"));
         let t = needs(&settings(false, true, None));
-        assert_eq!(t[0].fields, vec!["q_ocean", "sst"]);
+        assert_eq!(t[0].fields, vec!["q_ocean"]);
         let d = needs(&settings(true, false, None));
         assert_eq!(d[0].fields, vec!["u_ocean", "v_ocean", "ssh"]);
         assert_eq!(d[1].fields, vec!["u_wind", "v_wind"]);
         let both = needs(&settings(true, true, None));
-        assert_eq!(
-            both[0].fields,
-            vec!["q_ocean", "u_ocean", "v_ocean", "ssh", "sst"]
-        );
+        assert_eq!(both[0].fields, vec!["q_ocean", "u_ocean", "v_ocean", "ssh"]);
         assert_eq!(both[1].fields.len(), 5);
     }
 }

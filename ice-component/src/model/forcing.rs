@@ -43,6 +43,9 @@ pub struct OceanFields {
     pub q_ocean: Option<GridField>,
     /// Sea-surface temperature, K (new ice forms only where it is at the freezing point).
     pub sst: Option<GridField>,
+    /// Freezing point of the surface water, K (the open water's reference for `sst`; the
+    /// column's base temperature when absent).
+    pub t_freeze: Option<GridField>,
 }
 
 /// All forcing of one interval.

@@ -153,23 +153,27 @@ pub const MAX_ENERGY_RESIDUAL: f64 = 1e-3;
 /// Relative mass-budget residual accepted after an interval.
 pub const MAX_MASS_RESIDUAL: f64 = 1e-10;
 
-/// Per-particle sums over the current coupling interval (for the feedback), SI; fluxes are
-/// per unit ice area, integrated over time (J/m², kg/m²).
+/// Per-particle sums over the current coupling interval (for the feedback), SI. The exchange
+/// terms are extensive — integrated over the particle's ice area at each step and over time
+/// (J, kg, m² s) — so the projection onto a peer's grid conserves them whatever the area does
+/// in between (growth, new ice, ridging).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ParticleDiag {
     /// Seconds of thermodynamics summed.
     pub seconds: f64,
-    /// Upward sensible heat, J/m².
+    /// Ice area × seconds, m² s (the weight of the means over the ice).
+    pub area_seconds: f64,
+    /// Upward sensible heat, J.
     pub sensible_up: f64,
-    /// Upward latent heat, J/m².
+    /// Upward latent heat, J.
     pub latent_up: f64,
-    /// Upward longwave, J/m².
+    /// Upward longwave, J.
     pub lw_up: f64,
-    /// Albedo × s.
+    /// Albedo × m² s.
     pub albedo: f64,
-    /// Heat into the ocean, J/m².
+    /// Heat into the ocean, J.
     pub heat_to_ocean: f64,
-    /// Fresh water into the ocean, kg/m².
+    /// Fresh water into the ocean (negative while freezing), kg.
     pub fresh_water: f64,
     /// Thickness change, m.
     pub growth: f64,
@@ -181,6 +185,19 @@ pub struct ParticleDiag {
     pub fluxes: crate::thermo::column::Fluxes,
     /// Largest |energy residual| of a step, W/m².
     pub max_residual: f64,
+}
+
+/// A particle that left during the interval, where it was, and what it exchanged.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Departed {
+    /// Last position east, m.
+    pub x: f64,
+    /// Last position north, m.
+    pub y: f64,
+    /// Smoothing length, m.
+    pub sml: f64,
+    /// Its sums over the interval.
+    pub diag: ParticleDiag,
 }
 
 /// Wall time of each stage, summed.
@@ -230,6 +247,8 @@ pub struct IceModel {
     pub last: Vec<StepReport>,
     /// Sums over the current interval, per particle.
     pub diag: Vec<ParticleDiag>,
+    /// Particles that left in the current interval (melted out), with their sums.
+    pub departed: Vec<Departed>,
     /// Open-water nodes.
     pub nodes: FrazilNodes,
     /// Mass budget.
@@ -276,6 +295,7 @@ impl IceModel {
             columns,
             last: vec![StepReport::default(); n],
             diag: vec![ParticleDiag::default(); n],
+            departed: Vec::new(),
             nodes,
             budget,
             times: StageTimes::default(),
@@ -426,13 +446,18 @@ impl IceModel {
             }
             let d = &mut self.diag[k];
             let fl = &r.fluxes;
+            // The ice area over the step (kept by the column; m = ρ_i h × area).
+            let area = m / (rho * h_old);
+            let a_dt = area * dt;
             d.seconds += dt;
-            d.sensible_up -= fl.sensible * dt;
-            d.latent_up -= fl.latent * dt;
-            d.lw_up += fl.lw_up * dt;
-            d.albedo += fl.albedo * dt;
-            d.heat_to_ocean += (r.to_ocean + fl.sw_transmitted - fl.ocean) * dt;
-            d.fresh_water -= rho * (r.dh_top + r.dh_bottom);
+            d.area_seconds += a_dt;
+            d.sensible_up -= fl.sensible * a_dt;
+            d.latent_up -= fl.latent * a_dt;
+            d.lw_up += fl.lw_up * a_dt;
+            d.albedo += fl.albedo * a_dt;
+            d.heat_to_ocean += (r.to_ocean + fl.sw_transmitted - fl.ocean) * a_dt;
+            // Every mass change but sublimation is water taken from or given to the ocean.
+            d.fresh_water -= (m_new - m) - sub;
             d.growth += h_new - h_old;
             d.dh_top += r.dh_top;
             d.dh_bottom += r.dh_bottom;
@@ -447,8 +472,19 @@ impl IceModel {
         Ok(worst)
     }
 
-    /// Removes the particles (and their columns) not kept.
+    /// Removes the particles (and their columns) not kept; what they exchanged in this
+    /// interval stays in [`IceModel::departed`] for the feedback.
     fn remove(&mut self, keep: &[bool]) {
+        for (k, _) in keep.iter().enumerate().filter(|(_, k)| !**k) {
+            let p = &self.particles;
+            self.departed.push(Departed {
+                x: p.x[k],
+                y: p.y[k],
+                sml: p.sml[k],
+                diag: self.diag[k].clone(),
+            });
+        }
+        self.dynamics.particles_changed();
         let mut it = keep.iter();
         self.columns.retain(|_| *it.next().unwrap_or(&true));
         let mut it = keep.iter();
@@ -485,14 +521,22 @@ impl IceModel {
                 })?;
                 let (mut q_ow, _) = new_ice::open_water_flux(th, ni.albedo_water, &f);
                 // Water above its freezing point cools first (the ocean's business): no frazil.
-                let t_f = th.base_temperature + crate::thermo::radiation::KELVIN;
+                let (x, y) = (nodes.x[k], nodes.y[k]);
+                let outside = |field| ModelError::Forcing {
+                    what: format!("open-water node {k}"),
+                    time_s: t,
+                    source: SampleError::Outside { field, x, y },
+                };
+                let t_f = match &forcing.ocean.t_freeze {
+                    Some(g) => g.bilinear(x, y).ok_or_else(|| outside("t_freeze"))?.0,
+                    None => th.base_temperature + crate::thermo::radiation::KELVIN,
+                };
                 if let Some(sst) = &forcing.ocean.sst
-                    && let Some((v, _)) = sst.bilinear(nodes.x[k], nodes.y[k])
-                    && v > t_f + new_ice::SST_TOLERANCE_K
+                    && sst.bilinear(x, y).ok_or_else(|| outside("sst"))?.0
+                        > t_f + new_ice::SST_TOLERANCE_K
                 {
                     q_ow = q_ow.max(0.0);
                 }
-                let (x, y) = (nodes.x[k], nodes.y[k]);
                 let mut conc = 0.0;
                 let mut nearest: Option<(f64, usize)> = None;
                 if let Some(cells) = &cells {
@@ -566,7 +610,7 @@ impl IceModel {
         p.thickness[j] = h_after;
         // The particle grew sideways: its reference density of eq. 7 follows its mass.
         p.dens0[j] *= p.mass[j] / m;
-        self.diag[j].fresh_water -= rho * volume / ice_area;
+        self.diag[j].fresh_water -= rho * volume;
     }
 
     /// A new particle of `volume` m³ of new ice at (x, y).
@@ -596,7 +640,7 @@ impl IceModel {
         ));
         self.last.push(StepReport::default());
         self.diag.push(ParticleDiag {
-            fresh_water: -mass / (volume / h),
+            fresh_water: -mass,
             ..ParticleDiag::default()
         });
     }
@@ -609,11 +653,9 @@ impl IceModel {
         dt: f64,
     ) -> Result<DynReport, ModelError> {
         let before = self.particles.len();
-        let ids: Vec<u64> = if before > 0 {
-            self.particles.id.clone()
-        } else {
-            Vec::new()
-        };
+        // Identities and positions before the step, to follow outflow.
+        let p = &self.particles;
+        let (ids, x, y, sml) = (p.id.clone(), p.x.clone(), p.y.clone(), p.sml.clone());
         let r = self
             .dynamics
             .step(&mut self.particles, forcing, t, dt)
@@ -630,6 +672,14 @@ impl IceModel {
                     k
                 })
                 .collect();
+            for (k, _) in keep.iter().enumerate().filter(|(_, k)| !**k) {
+                self.departed.push(Departed {
+                    x: x[k],
+                    y: y[k],
+                    sml: sml[k],
+                    diag: self.diag[k].clone(),
+                });
+            }
             let mut it = keep.iter();
             self.columns.retain(|_| *it.next().unwrap_or(&true));
             let mut it = keep.iter();
