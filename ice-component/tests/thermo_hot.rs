@@ -49,9 +49,13 @@ fn hot_air_melts_thin_ice_with_closed_budgets() {
                     for layers in [0usize, 1, 2, 5, 10, 20] {
                         let name =
                             format!("{t_air_k} K, {wind} m/s, SW {sw}, {h0} m, {layers} layers");
+                        // Without sublimation: the humid hot air deposits ice at the surface
+                        // (its own test: coupled_model.rs), which the remap mixes into the top
+                        // layer and the exact melt check below does not model.
                         let p = ThermoParams {
                             layers,
                             salinity: Salinity::Uniform(S),
+                            sublimation: false,
                             ..ThermoParams::default()
                         };
                         let t_melt = -p.mu_liquidus * S;

@@ -409,7 +409,9 @@ pub fn step(
     fl.latent = latent(p, f.wind, f.q_air, col.t_surface);
 
     let s_now = s_of(col.t.len());
-    let sublimated = if p.sublimation {
+    // Only with the surface energy balance: a prescribed surface temperature takes whatever
+    // the conduction needs, and the atmosphere's latent flux is not part of it.
+    let sublimated = if p.sublimation && p.surface == SurfaceTemperature::EnergyBalance {
         fl.latent * dt / (p.rho_ice * p.latent_sublimation)
     } else {
         0.0

@@ -131,6 +131,8 @@ pub struct ThermoParams {
     pub flux_tolerance: f64,
     /// The latent heat flux at the ice surface moves mass (PHYSICS.md §3.5, as CICE/Icepack):
     /// sublimation removes Q_e dt/(ρ_i L_sub) of ice from the top, deposition adds it (true).
+    /// Only with the surface energy balance: a prescribed surface temperature has no latent
+    /// flux of its own.
     pub sublimation: bool,
 }
 
