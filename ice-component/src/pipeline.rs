@@ -119,6 +119,8 @@ pub struct DynReport {
     pub outflow_mass: f64,
     /// Particles removed at open boundaries.
     pub outflow_particles: usize,
+    /// Identity and last position (x, y, smoothing length, m) of each particle that left.
+    pub outflow: Vec<(u64, [f64; 3])>,
     /// Particle moves stopped or deflected at a coast.
     pub coast_contacts: usize,
     /// Particles on the yield surface after the last sub-step.
@@ -478,6 +480,11 @@ impl Dynamics {
             let n = p.len();
             let keep: Vec<bool> = (0..n).map(|k| domain.contains(p.x[k], p.y[k])).collect();
             rep.outflow_mass += (0..n).filter(|&k| !keep[k]).map(|k| p.mass[k]).sum::<f64>();
+            rep.outflow.extend(
+                (0..n)
+                    .filter(|&k| !keep[k])
+                    .map(|k| (p.id[k], [p.x[k], p.y[k], p.sml[k]])),
+            );
             rep.outflow_particles += p.retain(&keep);
         }
         Ok(())

@@ -345,3 +345,34 @@ fn the_feedback_to_the_ocean_holds_the_particles_fresh_water_to_round_off() {
         "grid {fw} kg vs particles {given} kg"
     );
 }
+
+#[test]
+fn particles_that_leave_through_open_boundaries_take_their_columns_with_them() {
+    // A 6 × 6 pack at the east edge of an open box, blown east at 20 m/s: part of it leaves.
+    let mut m = ice_box(0.2, LatentHeat::Enthalpy);
+    m.settings.dynamics = true;
+    m.settings.dt_s = 60.0;
+    m.dynamics.domain = Domain::open(-50e3, 10.5e3, -50e3, 50e3);
+    let mut f = cold_box_forcing(None);
+    f.atmosphere.wind_u = uniform(20.0);
+    f.atmosphere.wind_v = uniform(0.0);
+    f.seal();
+    let ids_before = m.particles.id.clone();
+    m.step(&f, NIGHT, NIGHT + 3600.0).unwrap();
+    let left = m.budget.outflow;
+    assert!(left > 0.0, "some ice leaves");
+    assert!(!m.departed.is_empty());
+    assert_eq!(m.columns.len(), m.particles.len());
+    assert_eq!(m.diag.len(), m.particles.len());
+    // The particles that stay keep their order and their columns (seeded frazil particles
+    // come after them).
+    let stayed: Vec<u64> = m
+        .particles
+        .id
+        .iter()
+        .copied()
+        .filter(|id| ids_before.contains(id))
+        .collect();
+    assert!(stayed.windows(2).all(|w| w[0] < w[1]));
+    assert!(stayed.len() < ids_before.len());
+}

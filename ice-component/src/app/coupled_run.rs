@@ -264,24 +264,8 @@ impl Outputs<'_> {
         let d = &model.diag[k];
         let mut fluxes = d.fluxes.clone();
         if d.seconds > 0.0 {
-            let w = 1.0 / d.seconds;
-            for f in [
-                &mut fluxes.sw_down,
-                &mut fluxes.sw_absorbed_surface,
-                &mut fluxes.sw_absorbed_internal,
-                &mut fluxes.sw_transmitted,
-                &mut fluxes.albedo,
-                &mut fluxes.lw_down,
-                &mut fluxes.lw_up,
-                &mut fluxes.sensible,
-                &mut fluxes.latent,
-                &mut fluxes.net_surface,
-                &mut fluxes.cond_top,
-                &mut fluxes.cond_base,
-                &mut fluxes.ocean,
-            ] {
-                *f *= w;
-            }
+            fluxes = crate::thermo::column::Fluxes::default();
+            crate::driver::column::add(&mut fluxes, &d.fluxes, 1.0 / d.seconds);
         }
         Some(Record {
             time_s: t,

@@ -11,13 +11,10 @@
 //! 4. Whatever error stops the loop is first sent to the ocean as `Abort { reason }` (unless the
 //!    ocean itself aborted or is gone), so the ocean stops at once with the ice's reason.
 //!
-//! The pieces a coupling loop needs beyond the physics are separate functions —
-//! [`IcePorts::open`], [`receive_ocean_handshake`], [`receive_forcing`], [`tell_ocean`] — so the
-//! loop that replaces the ice-at-rest placeholder calls the same checks.
-//!
-//! The feedback computed here is the ice-at-rest feedback (concentration 1, the quadratic
-//! water stress of a current on motionless ice, the ocean heat flux taken up by the ice): the
-//! stand-in until the SPH dynamics and column thermodynamics of the later issues are wired in.
+//! This is the ocean-only diagnostic loop of `seaice ice` without a scene (the bus-fault tests
+//! drive it): its feedback is that of motionless, full ice cover (concentration 1, the
+//! quadratic water stress of a current on ice at rest, the ocean heat flux taken up by the
+//! ice). The model's coupled loop is [`super::coupled_loop`].
 
 use std::time::{Duration, Instant};
 

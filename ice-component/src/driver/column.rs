@@ -60,7 +60,8 @@ pub enum ColumnRunError {
     },
 }
 
-fn add(acc: &mut Fluxes, f: &Fluxes, w: f64) {
+/// `acc += w f` for every flux (means and sums of fluxes over steps).
+pub fn add(acc: &mut Fluxes, f: &Fluxes, w: f64) {
     acc.sw_down += w * f.sw_down;
     acc.sw_absorbed_surface += w * f.sw_absorbed_surface;
     acc.sw_absorbed_internal += w * f.sw_absorbed_internal;

@@ -130,23 +130,6 @@ pub enum ModelError {
     },
 }
 
-/// `acc += w f` for every flux.
-fn add_fluxes(acc: &mut crate::thermo::column::Fluxes, f: &crate::thermo::column::Fluxes, w: f64) {
-    acc.sw_down += w * f.sw_down;
-    acc.sw_absorbed_surface += w * f.sw_absorbed_surface;
-    acc.sw_absorbed_internal += w * f.sw_absorbed_internal;
-    acc.sw_transmitted += w * f.sw_transmitted;
-    acc.albedo += w * f.albedo;
-    acc.lw_down += w * f.lw_down;
-    acc.lw_up += w * f.lw_up;
-    acc.sensible += w * f.sensible;
-    acc.latent += w * f.latent;
-    acc.net_surface += w * f.net_surface;
-    acc.cond_top += w * f.cond_top;
-    acc.cond_base += w * f.cond_base;
-    acc.ocean += w * f.ocean;
-}
-
 /// Largest energy residual of a column step accepted (enthalpy form), W/m² (issue 3's bar).
 pub const MAX_ENERGY_RESIDUAL: f64 = 1e-3;
 
@@ -462,7 +445,7 @@ impl IceModel {
             d.dh_top += r.dh_top;
             d.dh_bottom += r.dh_bottom;
             d.max_residual = d.max_residual.max(r.energy_residual.abs());
-            add_fluxes(&mut d.fluxes, fl, dt);
+            crate::driver::column::add(&mut d.fluxes, fl, dt);
             keep.push(h_new > OPEN_WATER);
             self.last[k] = r;
         }
@@ -652,33 +635,28 @@ impl IceModel {
         t: f64,
         dt: f64,
     ) -> Result<DynReport, ModelError> {
-        let before = self.particles.len();
-        // Identities and positions before the step, to follow outflow.
-        let p = &self.particles;
-        let (ids, x, y, sml) = (p.id.clone(), p.x.clone(), p.y.clone(), p.sml.clone());
         let r = self
             .dynamics
             .step(&mut self.particles, forcing, t, dt)
             .map_err(|source| ModelError::Dynamics { time_s: t, source })?;
         self.budget.outflow += r.outflow_mass;
-        if self.particles.len() != before {
-            let alive = &self.particles.id;
-            let mut w = 0;
-            let keep: Vec<bool> = ids
-                .iter()
-                .map(|id| {
-                    let k = w < alive.len() && alive[w] == *id;
-                    w += usize::from(k);
-                    k
-                })
-                .collect();
-            for (k, _) in keep.iter().enumerate().filter(|(_, k)| !**k) {
-                self.departed.push(Departed {
-                    x: x[k],
-                    y: y[k],
-                    sml: sml[k],
-                    diag: self.diag[k].clone(),
-                });
+        if !r.outflow.is_empty() {
+            // The columns are in the particles' order before the step: the ascending merge of
+            // the identities still there and those that left.
+            let (alive, left) = (&self.particles.id, &r.outflow);
+            let (mut a, mut l) = (0, 0);
+            let mut keep = Vec::with_capacity(alive.len() + left.len());
+            while a < alive.len() || l < left.len() {
+                if l < left.len() && (a == alive.len() || left[l].0 < alive[a]) {
+                    let [x, y, sml] = left[l].1;
+                    let diag = self.diag[keep.len()].clone();
+                    self.departed.push(Departed { x, y, sml, diag });
+                    keep.push(false);
+                    l += 1;
+                } else {
+                    keep.push(true);
+                    a += 1;
+                }
             }
             let mut it = keep.iter();
             self.columns.retain(|_| *it.next().unwrap_or(&true));

@@ -102,10 +102,13 @@ pub fn snapshot(
     }
 }
 
-type Def = Result<(), netcdf3::error::InvalidDataSet>;
+/// What defining a NetCDF variable or attribute returns.
+pub(crate) type Def = Result<(), netcdf3::error::InvalidDataSet>;
 
+/// Defines an f64 variable with its units, CF standard name (none if empty), long name and,
+/// if `fill`, the fill value.
 #[allow(clippy::too_many_arguments)] // a variable's attributes
-fn var(
+pub(crate) fn var(
     ds: &mut DataSet,
     name: &str,
     dims: &[&str],

@@ -25,25 +25,7 @@ pub fn write_dynamics_netcdf(
     def(ds.add_fixed_dim("time", nt))?;
     def(ds.add_fixed_dim("y", g.ny))?;
     def(ds.add_fixed_dim("x", g.nx))?;
-    let var = |ds: &mut DataSet,
-               name: &str,
-               dims: &[&str],
-               units: &str,
-               std: &str,
-               long: &str,
-               fill: bool|
-     -> Result<(), netcdf3::error::InvalidDataSet> {
-        ds.add_var_f64(name, dims)?;
-        ds.add_var_attr_string(name, "units", units)?;
-        if !std.is_empty() {
-            ds.add_var_attr_string(name, "standard_name", std)?;
-        }
-        ds.add_var_attr_string(name, "long_name", long)?;
-        if fill {
-            ds.add_var_attr_f64(name, "_FillValue", vec![FILL])?;
-        }
-        Ok(())
-    };
+    use super::coupled::var;
     let tyx = ["time", "y", "x"];
     def(var(
         &mut ds,

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::dynamics::{Box2, RawDomain, domain_box};
-use super::grid_file::{read_coastline, read_grid};
+use super::grid_file::read_grid;
 use super::{Ctx, RawHeader, SceneError, Timing, parse_toml, read_scene, timing};
 use crate::dynamics::boundary::Domain;
 use crate::dynamics::geo::LocalProjection;
@@ -770,18 +770,7 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
             ny: gny,
         },
     };
-    let coastline = match &d.coastline {
-        Some(p) => read_coastline(&base.join(p))
-            .map_err(|e| c.referenced("domain.coastline", p, e))?
-            .into_iter()
-            .map(|seg| {
-                seg.into_iter()
-                    .map(|(lon, lat)| projection.forward(lon, lat))
-                    .collect()
-            })
-            .collect(),
-        None => Vec::new(),
-    };
+    let coastline = super::dynamics::coastline_of(&c, d, base, &projection)?;
     if raw.atmosphere.is_none() {
         return Err(c.field(
             "atmosphere",

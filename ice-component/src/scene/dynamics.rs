@@ -362,18 +362,7 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
         nx: gnx,
         ny: gny,
     };
-    let coastline = match &d.coastline {
-        Some(p) => read_coastline(&base.join(p))
-            .map_err(|e| c.referenced("domain.coastline", p, e))?
-            .into_iter()
-            .map(|seg| {
-                seg.into_iter()
-                    .map(|(lon, lat)| projection.forward(lon, lat))
-                    .collect()
-            })
-            .collect(),
-        None => Vec::new(),
-    };
+    let coastline = coastline_of(&c, d, base, &projection)?;
     Ok(DynScene {
         name: raw.scene.name,
         description: raw.scene.description.unwrap_or_default(),
@@ -485,6 +474,27 @@ pub(crate) fn domain_box(
         bounds_deg,
         projection,
         domain,
+    })
+}
+
+/// The shorelines of `[domain] coastline` on the plane (none when not given), m.
+pub(crate) fn coastline_of(
+    c: &Ctx<'_>,
+    d: &RawDomain,
+    base: &Path,
+    projection: &LocalProjection,
+) -> Result<Vec<Vec<(f64, f64)>>, SceneError> {
+    Ok(match &d.coastline {
+        Some(p) => read_coastline(&base.join(p))
+            .map_err(|e| c.referenced("domain.coastline", p, e))?
+            .into_iter()
+            .map(|seg| {
+                seg.into_iter()
+                    .map(|(lon, lat)| projection.forward(lon, lat))
+                    .collect()
+            })
+            .collect(),
+        None => Vec::new(),
     })
 }
 
