@@ -40,7 +40,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 
 use super::{
     Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
-    check_termination, check_topic, wait_for_message,
+    check_termination, check_topic, timing, wait_for_message,
 };
 use crate::codec;
 use crate::message::Message;
@@ -190,6 +190,17 @@ pub fn node_directory() -> std::path::PathBuf {
     node_directory_of(iceoryx2::config::Config::global_config())
 }
 
+/// The directory of iceoryx2's static service configurations, and its creation timeout, for
+/// diagnostics and tests.
+pub fn service_directory() -> (std::path::PathBuf, Duration) {
+    iceoryx2::prelude::set_log_level(LogLevel::Error);
+    let g = &iceoryx2::config::Config::global_config().global;
+    (
+        std::path::PathBuf::from(g.service_dir().to_string()),
+        g.creation_timeout,
+    )
+}
+
 /// One component's iceoryx2 transport (an iceoryx2 node).
 pub struct IoxTransport {
     node: Node<ipc_threadsafe::Service>,
@@ -243,38 +254,74 @@ impl IoxTransport {
     }
 
     /// A service whose creator was killed before it finished (during its start-up) can never
-    /// be opened: its static configuration stays unfinished (owner read-write), iceoryx2 reports
-    /// `HangsInCreation` after its creation timeout, and neither its dead-node cleanup nor
-    /// `force_remove_service` touch an unfinished file. Nobody can be using such a service
-    /// (opening it needs the finished configuration), so the unfinished configuration of this
-    /// service name and pattern, older than the creation timeout, is removed; the caller then
-    /// opens the service again once.
+    /// be opened, and iceoryx2 reports `HangsInCreation` after its creation timeout. The
+    /// creator writes, in order, the static configuration (unfinished: owner read-write; then
+    /// finished: read-only), the service's resources and the dynamic configuration (a
+    /// shared-memory segment, write-only until initialised), so a kill leaves either
+    /// - an unfinished static configuration, or
+    /// - a finished one whose dynamic configuration is missing or was never initialised.
+    ///
+    /// Neither iceoryx2's dead-node cleanup nor `force_remove_service` touch these. Nobody can
+    /// be using such a service (opening it needs both configurations), and a live creator
+    /// finishes within the creation timeout, so the files of this service name and pattern
+    /// older than that are removed; the caller then opens the service again once.
     fn remove_hung_service(&self, name: &ServiceName, pattern: &str, topic: &Topic) {
         use std::os::unix::fs::PermissionsExt;
         tracing::warn!("{topic}: the service's creator died during its creation; removing it");
         let g = &self.node.config().global;
         let dir = std::path::PathBuf::from(g.service_dir().to_string());
         let suffix = g.service.static_config_storage_suffix.to_string();
+        let dynamic_suffix = g.service.dynamic_config_storage_suffix.to_string();
         let name_line = format!("service_name = \"{}\"", name.as_str());
         let pattern_line = format!("[messaging_pattern.{pattern}]");
         let Ok(entries) = std::fs::read_dir(&dir) else {
             return;
         };
+        let remove = |path: &std::path::Path, what: &str| match std::fs::remove_file(path) {
+            Ok(()) => tracing::info!("removed the {what} {}", path.display()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => tracing::warn!("cannot remove {}: {e}", path.display()),
+        };
         for entry in entries.flatten() {
             let path = entry.path();
             let Ok(meta) = entry.metadata() else { continue };
-            let old = older_than(&meta, g.creation_timeout);
-            let unfinished = meta.is_file() && meta.permissions().mode() & 0o777 == 0o600;
-            if !(old && unfinished && path.to_string_lossy().ends_with(&suffix)) {
+            if !(meta.is_file()
+                && older_than(&meta, g.creation_timeout)
+                && path.to_string_lossy().ends_with(&suffix))
+            {
                 continue;
             }
             let Ok(text) = std::fs::read_to_string(&path) else {
                 continue;
             };
-            if text.lines().any(|l| l == name_line) && text.contains(&pattern_line) {
-                match std::fs::remove_file(&path) {
-                    Ok(()) => tracing::info!("removed the hung service {}", path.display()),
-                    Err(e) => tracing::warn!("cannot remove {}: {e}", path.display()),
+            if !(text.lines().any(|l| l == name_line) && text.contains(&pattern_line)) {
+                continue;
+            }
+            if meta.permissions().mode() & 0o777 == 0o600 {
+                remove(&path, "unfinished configuration of the hung service");
+                continue;
+            }
+            let Some(id) = unique_service_id(&text) else {
+                continue;
+            };
+            let tail = format!("_{id}{dynamic_suffix}");
+            let dynamic = std::fs::read_dir(SHM_DIR).ok().and_then(|d| {
+                d.flatten()
+                    .find(|e| e.file_name().to_string_lossy().ends_with(&tail))
+            });
+            match dynamic {
+                None => remove(&path, "configuration of the hung service (no dynamic part)"),
+                Some(d) => {
+                    let unfinished = d
+                        .metadata()
+                        .is_ok_and(|m| m.permissions().mode() & 0o777 == 0o200);
+                    if unfinished {
+                        remove(
+                            &d.path(),
+                            "never-initialised dynamic part of the hung service",
+                        );
+                        remove(&path, "configuration of the hung service");
+                    }
                 }
             }
         }
@@ -486,22 +533,38 @@ impl Publisher for IoxPublisher {
         &self.topic
     }
     fn publish(&mut self, msg: &Message) -> Result<(), TransportError> {
-        check_topic(&self.topic, msg)?;
-        let len = codec::checked_len(msg)?;
-        self.send_with(len, |buf| {
-            Ok(codec::encode_validated_into_uninit(msg, buf)?)
-        })
+        let len = timing::encoding(|| {
+            check_topic(&self.topic, msg)?;
+            Ok::<_, TransportError>(codec::checked_len(msg)?)
+        })?;
+        // The encoder writes into the loaned shared memory: its time is encoding, the rest of
+        // the send (loan, deliver, notify) is the transport's.
+        let clock = Instant::now();
+        let mut encoding = Duration::ZERO;
+        let sent = self.send_with(len, |buf| {
+            let clock = Instant::now();
+            let written = codec::encode_validated_into_uninit(msg, buf);
+            encoding = clock.elapsed();
+            Ok(written?)
+        });
+        timing::add_encode(encoding);
+        timing::add_send(clock.elapsed().saturating_sub(encoding));
+        sent
     }
     fn publish_encoded(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        codec::decode_for(bytes, &self.topic).map_err(|source| TransportError::Decode {
-            topic: self.topic.to_string(),
-            source,
-        })?;
-        self.send_with(bytes.len(), |buf| {
-            for (d, s) in buf.iter_mut().zip(bytes) {
-                d.write(*s);
+        timing::decoding(|| codec::decode_for(bytes, &self.topic)).map_err(|source| {
+            TransportError::Decode {
+                topic: self.topic.to_string(),
+                source,
             }
-            Ok(bytes.len().min(buf.len()))
+        })?;
+        timing::sending(|| {
+            self.send_with(bytes.len(), |buf| {
+                for (d, s) in buf.iter_mut().zip(bytes) {
+                    d.write(*s);
+                }
+                Ok(bytes.len().min(buf.len()))
+            })
         })
     }
     #[cfg(feature = "fault-injection")]
@@ -629,10 +692,66 @@ impl Subscriber for IoxSubscriber {
     }
 }
 
+/// The unique service id of a service's static configuration (its `[unique_service_id]`
+/// table: `unique_value` in the high and `payload_value` in the low 64 bits), which names its
+/// dynamic configuration segment.
+fn unique_service_id(static_config: &str) -> Option<u128> {
+    let mut in_table = false;
+    let (mut payload, mut unique) = (None, None);
+    for line in static_config.lines().map(str::trim) {
+        if line.starts_with('[') {
+            in_table = line == "[unique_service_id]";
+            continue;
+        }
+        if !in_table {
+            continue;
+        }
+        let value = |key: &str| -> Option<u64> {
+            line.strip_prefix(key)?
+                .trim_start()
+                .strip_prefix('=')?
+                .trim()
+                .parse()
+                .ok()
+        };
+        payload = payload.or(value("payload_value"));
+        unique = unique.or(value("unique_value"));
+    }
+    Some(((unique? as u128) << 64) | payload? as u128)
+}
+
 /// True when the file was last modified more than `age` ago (false if that is unknown).
 fn older_than(meta: &std::fs::Metadata, age: Duration) -> bool {
     meta.modified()
         .ok()
         .and_then(|m| m.elapsed().ok())
         .is_some_and(|a| a > age)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::unique_service_id;
+
+    #[test]
+    fn the_unique_service_id_names_the_dynamic_segment() {
+        // A static configuration written by iceoryx2 0.10 and the name of its dynamic segment,
+        // as found together in /tmp/iceoryx2/services and /dev/shm.
+        let text = "service_hash = \"c7ee7ce1ddbb980e837723f13d3ebaed57c56e94\"\n\
+                    service_name = \"seaice/probe4/ocean/to-ice\"\nattributes = []\n\n\
+                    [iceoryx2_version]\nmajor = 0\nminor = 10\npatch = 0\n\n\
+                    [unique_service_id]\npayload_value = 3105778451890571566\n\
+                    unique_value = 141733946161\n\n[messaging_pattern.Event]\nmax_nodes = 16\n";
+        assert_eq!(
+            unique_service_id(text),
+            Some(2_614_529_831_392_001_182_745_485_117_742)
+        );
+        assert_eq!(
+            unique_service_id("[unique_service_id]\npayload_value = 1\n"),
+            None
+        );
+        assert_eq!(
+            unique_service_id("payload_value = 1\nunique_value = 2\n"),
+            None
+        );
+    }
 }
