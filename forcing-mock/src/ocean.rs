@@ -217,7 +217,7 @@ impl OceanConfig {
         )?;
         let c = (GRAVITY * depth_m).sqrt();
         let constituent = |amplitude_ms: f64, period: f64, phase_deg: f64| {
-            let omega = 2.0 * std::f64::consts::PI / period;
+            let omega = crate::tides::angular_speed(period);
             Constituent {
                 amplitude_ms,
                 omega,
@@ -287,7 +287,7 @@ impl Ocean {
         let mut flood = 0.0;
         let mut xi = 0.0;
         for c in &self.tides {
-            let theta = c.omega * (t_s - self.reference_s) - c.phase_rad;
+            let theta = crate::tides::phase(c.omega, t_s, self.reference_s, c.phase_rad);
             let ks = c.k * s_m;
             flood += c.amplitude_ms * ks.sin() * theta.cos();
             xi += c.amplitude_ms * self.depth_m * c.k / c.omega * ks.cos() * theta.sin();
@@ -345,73 +345,6 @@ impl Ocean {
             grid: grid.clone(),
             fields,
         }
-    }
-}
-
-/// Parameters of the legacy uniform ocean (one M2 constituent, no land), kept for the current
-/// `seaice ocean` and the bus-fault tests until they move to [`OceanConfig`]/[`Ocean`]. Units SI.
-#[derive(Clone, Debug, PartialEq)]
-pub struct OceanParams {
-    /// Amplitude of the tidal current, m/s (Liaodong Bay: ~0.5 m/s).
-    pub tide_amplitude_m_s: f64,
-    /// Direction the flood current flows towards, degrees clockwise from north.
-    pub tide_heading_deg: f64,
-    /// Steady drift, east and north, m/s.
-    pub drift_m_s: (f64, f64),
-    /// Amplitude of the tidal elevation, m.
-    pub elevation_amplitude_m: f64,
-    /// Ocean heat flux into the ice base Q_w, W/m² (the paper's Table 1: 2.0).
-    pub heat_flux_w_m2: f64,
-    /// Freezing point of the surface water, K (the paper: -1.73 °C).
-    pub freezing_point_k: f64,
-    /// Model time at which the tide is at flood maximum, s since 1970-01-01 UTC.
-    pub tide_phase_time_s: f64,
-}
-
-impl Default for OceanParams {
-    fn default() -> Self {
-        Self {
-            tide_amplitude_m_s: 0.5,
-            tide_heading_deg: 30.0,
-            drift_m_s: (0.0, -0.02),
-            elevation_amplitude_m: 1.0,
-            heat_flux_w_m2: 2.0,
-            freezing_point_k: 273.15 - 1.73,
-            tide_phase_time_s: 0.0,
-        }
-    }
-}
-
-/// The ocean's fields on `grid` at model time `t_s` (uniform in space: a tide in a basin much
-/// shorter than its wavelength).
-pub fn ocean_fields(p: &OceanParams, grid: &Grid, t_s: f64) -> FieldSet {
-    let phase =
-        2.0 * std::f64::consts::PI * (t_s - p.tide_phase_time_s) / crate::tides::M2_PERIOD_S;
-    let heading = p.tide_heading_deg.to_radians();
-    let speed = p.tide_amplitude_m_s * phase.cos();
-    let u = p.drift_m_s.0 + speed * heading.sin();
-    let v = p.drift_m_s.1 + speed * heading.cos();
-    // Standing-wave elevation leads the current by a quarter period.
-    let ssh = p.elevation_amplitude_m * phase.sin();
-    let n = grid.len();
-    let value = |name: &str| match name {
-        "u_ocean" => u,
-        "v_ocean" => v,
-        "ssh" => ssh,
-        "q_ocean" => p.heat_flux_w_m2,
-        "sst" => p.freezing_point_k,
-        _ => p.freezing_point_k,
-    };
-    let fields = catalogue::fields_of(Direction::OceanToIce)
-        .map(|q| Field {
-            name: q.name.to_owned(),
-            unit: q.unit.to_owned(),
-            data: vec![value(q.name); n],
-        })
-        .collect();
-    FieldSet {
-        grid: grid.clone(),
-        fields,
     }
 }
 
@@ -608,34 +541,5 @@ mod tests {
             ocean: OceanConfig,
         }
         assert!(toml::from_str::<Scene>("[ocean]\ntide_period_s = 1.0\n").is_err());
-    }
-}
-
-/// The grid of the diagnostic ocean (`seaice ocean` without a scene): the cells of the Bohai
-/// land/sea mask of `data/` (600 × 480 cells of 1/120°, 117.5-122.5°E, 37-41°N, cell centres).
-pub fn bohai_mask_grid() -> interfaces::Grid {
-    interfaces::Grid::LonLat {
-        // As the mask file's header writes them.
-        lon0_deg: 117.504_166_666_666_7,
-        lat0_deg: 37.004_166_666_666_7,
-        dlon_deg: 1.0 / 120.0,
-        dlat_deg: 1.0 / 120.0,
-        nx: 600,
-        ny: 480,
-    }
-}
-
-/// Start of the paper's case, 2000-01-24T00:40:00Z (08:40 Beijing time), s since 1970 UTC.
-pub const CASE_START_S: f64 = 948_674_400.0;
-
-#[cfg(test)]
-mod diagnostic_tests {
-    #[test]
-    fn the_diagnostic_grid_and_start_are_the_mask_grid_and_the_case_start() {
-        assert_eq!(super::bohai_mask_grid(), interfaces::testkit::bohai_grid());
-        assert_eq!(
-            crate::time::parse_utc("2000-01-24T00:40:00Z").unwrap(),
-            super::CASE_START_S
-        );
     }
 }

@@ -5,6 +5,7 @@
 //! `interfaces` contract; the `seaice` binary decides what to do with errors.
 
 pub mod app;
+pub mod constants;
 pub mod coupling;
 pub mod driver;
 pub mod dynamics;

@@ -376,3 +376,62 @@ fn particles_that_leave_through_open_boundaries_take_their_columns_with_them() {
     assert!(stayed.windows(2).all(|w| w[0] < w[1]));
     assert!(stayed.len() < ids_before.len());
 }
+
+/// One ice density for the SPH mass and the columns: a coupled scene sets it once, in
+/// `[thermodynamics]` (both take it), refuses it in `[dynamics]` naming the key, and the model
+/// refuses parameters in which the two differ.
+#[test]
+fn the_sph_and_the_columns_share_one_ice_density() {
+    use ice_component::model::ModelError;
+    use ice_component::scene::coupled::parse_coupled_scene;
+    let path = common::repo().join("scenes/liaodong-bay.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let with = |table: &str, line: &str| {
+        let header = format!("[{table}]\n");
+        assert!(text.contains(&header));
+        text.replace(&header, &format!("{header}{line}\n"))
+    };
+    let s = parse_coupled_scene(&with("thermodynamics", "rho_ice = 900.0"), &path).unwrap();
+    assert_eq!((s.thermo.rho_ice, s.dyn_params.rho_ice), (900.0, 900.0));
+    for (key, value) in [("rho_ice", "900.0"), ("rho_air", "1.2")] {
+        let e = parse_coupled_scene(&with("dynamics", &format!("{key} = {value}")), &path)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!("dynamics.{key} = {}", value.trim_end_matches(".0")))
+                && e.contains("once, in [thermodynamics]"),
+            "{e}"
+        );
+    }
+    let e = IceModel::new(
+        ModelSettings {
+            dynamics: true,
+            thermodynamics: true,
+            dt_s: 600.0,
+            thermo_dt_s: 600.0,
+            ocean_heat_flux: Some(2.0),
+            new_ice: NewIceParams::default(),
+            spacing_m: 2000.0,
+            sml_factor: 1.0,
+        },
+        ThermoParams {
+            rho_ice: 900.0,
+            ..ThermoParams::default()
+        },
+        DynParams::default(),
+        Domain::open(-50e3, 50e3, -50e3, 50e3),
+        LocalProjection {
+            lon0: 121.0,
+            lat0: 40.5,
+        },
+        Particles::default(),
+        -10.0,
+        FrazilNodes::new(&[], &LocalProjection { lon0: 121.0, lat0: 40.5 }, 4e6),
+    )
+    .err()
+    .expect("different densities are refused");
+    assert!(
+        matches!(e, ModelError::Inconsistent { name: "rho_ice", .. }),
+        "{e}"
+    );
+}

@@ -169,7 +169,7 @@ fn scene_errors_name_the_field_value_and_range() {
             vec!["missing.txt", "cannot read"],
         ),
         (
-            text.replace("tide_period_s = 44714.0", "tide_period_s = -1.0"),
+            text.replace("tide_direction_deg = 30.0", "tide_direction_deg = 30.0\ntide_period_s = -1.0"),
             vec!["forcing.tide_period_s = -1", "[60, 10000000] s"],
         ),
     ];
@@ -220,4 +220,40 @@ fn check_describes_a_dynamics_scene() {
     ] {
         assert!(all.contains(needle), "{all}");
     }
+}
+
+/// The scene's tidal current is sampled at absolute model time with the ocean mock's phase
+/// convention, U cos(ω (t − t_ref) − φ), ω = 2π/T_M2: flood maximum at the start by default,
+/// and a quarter period later at `tide_reference_utc` = start + T/4 (slack at the start).
+#[test]
+fn the_tide_has_one_phase_convention_at_absolute_time() {
+    use ice_component::dynamics::forcing::DynForcing;
+    const M2: f64 = 44_714.16;
+    let s = parse(&scene_text()).unwrap();
+    let speed = |s: &DynScene, t: f64| {
+        let c = s.forcing.sample(0.0, 0.0, t).unwrap().current;
+        // Along the flood direction, 30° clockwise from north.
+        let d = 30f64.to_radians();
+        c[0] * d.sin() + c[1] * d.cos()
+    };
+    assert!((speed(&s, s.start_s) - 0.5).abs() < 1e-12);
+    // Half a period on: ebb maximum (cos π = −1).
+    assert!((speed(&s, s.start_s + 0.5 * M2) + 0.5).abs() < 1e-12);
+    // The reference a quarter period after the start (2000-01-24T00:40Z + 11 178.54 s):
+    // cos(−π/2) = 0 at the start, flood maximum at the reference.
+    let text = scene_text().replace(
+        "tide_direction_deg = 30.0",
+        "tide_direction_deg = 30.0\ntide_reference_utc = \"2000-01-24T03:46:18.54Z\"",
+    );
+    // t − t_ref carries the rounding of times near 1e9 s (≈ 1e-7 s): 1e-11 m/s here.
+    let q = parse(&text).unwrap();
+    let t_ref = q.start_s + 0.25 * M2;
+    assert!(speed(&q, q.start_s).abs() < 1e-9, "{}", speed(&q, q.start_s));
+    assert!((speed(&q, t_ref) - 0.5).abs() < 1e-9);
+    let e = parse(&scene_text().replace(
+        "tide_direction_deg = 30.0",
+        "tide_direction_deg = 30.0\ntide_reference_utc = \"noon\"",
+    ))
+    .unwrap_err();
+    assert!(e.contains("forcing.tide_reference_utc = \"noon\""), "{e}");
 }

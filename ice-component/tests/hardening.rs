@@ -548,7 +548,7 @@ fn a_run_that_fails_mid_way_writes_its_snapshots_and_the_reason() {
             "kernel = \"gaussian\"\nsubcycle = false\nshear_modulus = 0.0\nbulk_modulus = 0.0\nshear_viscosity = 0.0\nbulk_viscosity = 0.0",
         )
         .replace("output_interval_s = 10800", "output_interval_s = 600")
-        .replace("tide_period_s = 44714.0", "tide_period_s = 44714.0\ntide_phase_deg = 90.0");
+        .replace("tide_direction_deg = 30.0", "tide_direction_deg = 30.0\ntide_phase_deg = 90.0");
     let (scene, dir) = write_scene("fails-mid-way", &text);
     let out = dir.join("out");
     let (code, text) = seaice(&[

@@ -122,7 +122,7 @@ pub fn run_dynamics(scene: &DynScene) -> Result<DynRun, DynRunError> {
     run_dynamics_with(scene, &scene.forcing)
 }
 
-/// Runs the scene with the given forcing (time in s since the scene's start).
+/// Runs the scene with the given forcing (sampled at absolute model time, s since 1970 UTC).
 pub fn run_dynamics_with(
     scene: &DynScene,
     forcing: &dyn DynForcing,
@@ -157,8 +157,8 @@ pub fn run_dynamics_until(
     let mut stopped = None;
     let mut done = 0;
     for s in 0..steps {
-        let t = s as f64 * scene.dt_s;
-        let time = || format_utc(scene.start_s + t);
+        let t = scene.start_s + s as f64 * scene.dt_s;
+        let time = || format_utc(t);
         if stop() {
             stopped = Some(DynRunError::Interrupted { time: time() });
             break;

@@ -32,8 +32,10 @@ impl DynForcing for Uniform {
     }
 }
 
-/// Constant wind, a spatially uniform rectilinear tidal current U cos(2π t/T − phase) along a
-/// direction, and a constant sea-surface slope.
+/// Constant wind, a spatially uniform rectilinear tidal current U cos θ along a direction, and a
+/// constant sea-surface slope. θ = ω (t − t_ref) − φ with ω = 2π/T is the phase of
+/// [`forcing_mock::tides::phase`], the ocean mock's convention (this current is its standing
+/// wave at one point of the bay); t is absolute model time, s since 1970-01-01 UTC.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Tidal {
     /// Wind (east, north), m/s.
@@ -44,16 +46,19 @@ pub struct Tidal {
     pub direction_deg: f64,
     /// Period, s (M2: 44 714 s).
     pub period_s: f64,
-    /// Phase, radians.
+    /// Phase φ, radians.
     pub phase: f64,
+    /// Reference time t_ref, s since 1970-01-01 UTC (a zero-phase flood is largest then).
+    pub reference_s: f64,
     /// Constant sea-surface slope.
     pub slope: [f64; 2],
 }
 
 impl DynForcing for Tidal {
     fn sample(&self, _: f64, _: f64, t: f64) -> Option<Sample> {
-        let s =
-            self.amplitude * (2.0 * std::f64::consts::PI * t / self.period_s - self.phase).cos();
+        let omega = forcing_mock::tides::angular_speed(self.period_s);
+        let s = self.amplitude
+            * forcing_mock::tides::phase(omega, t, self.reference_s, self.phase).cos();
         let d = self.direction_deg.to_radians();
         Some(Sample {
             wind: self.wind,

@@ -74,8 +74,8 @@ pub struct DynParams {
 impl Default for DynParams {
     fn default() -> Self {
         DynParams {
-            rho_ice: 917.0,
-            rho_air: 1.29,
+            rho_ice: crate::constants::RHO_ICE,
+            rho_air: crate::constants::RHO_AIR,
             c_air: 0.0015,
             rho_water: 1006.0,
             c_water: 0.0025,

@@ -118,6 +118,16 @@ pub enum ModelError {
         /// Model time.
         time_s: f64,
     },
+    /// The dynamics and the columns were given different values of one physical constant.
+    #[error("{name}: the dynamics have {dynamics} and the columns {thermo}; one value serves both")]
+    Inconsistent {
+        /// The constant.
+        name: &'static str,
+        /// The dynamics' value.
+        dynamics: f64,
+        /// The columns' value.
+        thermo: f64,
+    },
     /// The mass budget does not close.
     #[error("mass budget residual {residual:e} (relative) at t = {time_s} s exceeds {limit:e}")]
     Budget {
@@ -254,6 +264,18 @@ impl IceModel {
         t_surface: f64,
         nodes: FrazilNodes,
     ) -> Result<IceModel, ModelError> {
+        for (name, dynamics, thermo) in [
+            ("rho_ice", dyn_params.rho_ice, thermo.rho_ice),
+            ("rho_air", dyn_params.rho_air, thermo.rho_air),
+        ] {
+            if dynamics != thermo {
+                return Err(ModelError::Inconsistent {
+                    name,
+                    dynamics,
+                    thermo,
+                });
+            }
+        }
         let dynamics =
             Dynamics::new(dyn_params, domain).map_err(|source| ModelError::Dynamics {
                 time_s: f64::NAN,

@@ -414,9 +414,17 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
     let lat_max = c.range("domain.lat_max", d.lat_max, lat_min, 89.0, "degrees north")?;
     let thermo = super::column::physics(&c, raw.thermodynamics)
         .map_err(|e| in_table(e, "thermodynamics"))?;
+    // One home per physical fact: the columns and the SPH share the ice and air densities,
+    // set once in [thermodynamics].
+    if let Some((key, v)) = raw.dynamics.shared_constant_set() {
+        return Err(c.field(
+            &format!("dynamics.{key}"),
+            v,
+            &format!("set {key} once, in [thermodynamics]: the columns and the SPH share it"),
+        ));
+    }
     let mut dyn_params = super::dynamics::physics(&c, raw.dynamics, 0.5 * (lat_min + lat_max))
         .map_err(|e| in_table(e, "dynamics"))?;
-    // One home per physical fact: the ice density of the dynamics is the column's.
     dyn_params.rho_ice = thermo.rho_ice;
     dyn_params.rho_air = thermo.rho_air;
 

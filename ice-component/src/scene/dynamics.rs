@@ -67,6 +67,7 @@ struct RawForcing {
     tide_direction_deg: Option<f64>,
     tide_period_s: Option<f64>,
     tide_phase_deg: Option<f64>,
+    tide_reference_utc: Option<String>,
     slope_east: Option<f64>,
     slope_north: Option<f64>,
 }
@@ -317,6 +318,11 @@ pub fn parse_dynamics_scene(text: &str, path: &Path) -> Result<DynScene, SceneEr
                 "degrees",
             )?
             .to_radians(),
+        reference_s: match &f.tide_reference_utc {
+            None => start_s,
+            Some(s) => super::time::parse_utc(s)
+                .map_err(|e| c.field("forcing.tide_reference_utc", format!("{s:?}"), &e))?,
+        },
         slope: [
             c.range(
                 "forcing.slope_east",
@@ -527,6 +533,17 @@ pub const PHYSICS_RANGES: [KeyRange; 22] = [
 
 fn physics_range(c: &Ctx<'_>, key: &str, v: f64) -> Result<f64, SceneError> {
     c.keyed_range(&PHYSICS_RANGES, "physics", key, v)
+}
+
+impl RawPhysics {
+    /// The first key given that a coupled scene takes from `[thermodynamics]` instead.
+    pub(crate) fn shared_constant_set(&self) -> Option<(&'static str, f64)> {
+        match (self.rho_ice, self.rho_air) {
+            (Some(v), _) => Some(("rho_ice", v)),
+            (None, Some(v)) => Some(("rho_air", v)),
+            (None, None) => None,
+        }
+    }
 }
 
 pub(crate) fn physics(c: &Ctx<'_>, r: RawPhysics, lat_deg: f64) -> Result<DynParams, SceneError> {

@@ -140,7 +140,7 @@ impl Default for ThermoParams {
     fn default() -> Self {
         Self {
             layers: 10,
-            rho_ice: 917.0,
+            rho_ice: crate::constants::RHO_ICE,
             c_ice: 2093.0,
             latent_fusion: 0.33e6,
             latent_sublimation: 2.835e6,
@@ -155,7 +155,7 @@ impl Default for ThermoParams {
             stefan_boltzmann: 5.670_374_419e-8,
             c_h: 1.75e-3,
             c_e: 1.75e-3,
-            rho_air: 1.29,
+            rho_air: crate::constants::RHO_AIR,
             cp_air: 1005.0,
             solar_constant: 1361.0,
             transparency: 0.83,
