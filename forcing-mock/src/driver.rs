@@ -262,20 +262,6 @@ struct Ports {
     control: Box<dyn Publisher>,
 }
 
-/// The loop of a process that publishes every catalogue field of `plan.provides` and ignores
-/// the feedback: [`run_forcing_process`] with the whole catalogue, no land mask and
-/// `fields(t)`. Kept for the current `seaice ocean`; new callers use [`run_forcing_process`].
-pub fn run_forcing(
-    t: &mut dyn Transport,
-    plan: &ForcingPlan,
-    fields: &mut dyn FnMut(f64) -> FieldSet,
-) -> Result<ForcingSummary, DriverError> {
-    let all: Vec<&str> = catalogue::fields_of(plan.provides)
-        .map(|q| q.name)
-        .collect();
-    run_forcing_process(t, plan, &all, None, &mut |t_s, _| fields(t_s))
-}
-
 /// Runs the loop of a forcing process. `provides` names the fields it publishes (its handshake;
 /// catalogue names of `plan.provides`, e.g. `Atmosphere::provides()`); `land` marks the land
 /// nodes of `plan.grid` for the budget (`None`: all sea); `fields(t_k, feedback)` gives the

@@ -44,9 +44,9 @@ fn main() {
         .unwrap_or(1);
     let tmp = std::env::temp_dir().join(format!("seaice-bench-{}", std::process::id()));
     println!(
-        "| transport | run | wall (s) | model h / wall s | dynamics (s) | thermodynamics (s) | new ice (s) | regridding (s) | coupling send + receive (s) | coupling % of wall | output (s) | peak RSS of the largest process (MB) |"
+        "| transport | run | wall (s) | model h / wall s | dynamics (s) | thermodynamics (s) | new ice (s) | regridding (s) | encode (s) | transport (s) | wait (s) | decode (s) | coupling % of wall | output (s) | peak RSS of the largest process (MB) |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for t in transports.split(',') {
         for r in 0..runs {
             let out = tmp.join(format!("{t}-{r}"));
@@ -60,17 +60,19 @@ fn main() {
             let text = String::from_utf8_lossy(&o.stdout).into_owned()
                 + &String::from_utf8_lossy(&o.stderr);
             assert!(o.status.success(), "{t}: {text}");
-            let send = seconds(&text, "coupling: send (encode + transport)");
-            let recv = seconds(&text, "coupling: receive (wait + transport + decode)");
+            let encode = seconds(&text, "coupling: encode");
+            let transport = seconds(&text, "coupling: transport (send + take)");
+            let wait = seconds(&text, "coupling: wait for the peers");
+            let decode = seconds(&text, "coupling: decode");
+            let coupling = encode + transport + wait + decode;
             println!(
-                "| {t} | {r} | {wall:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.2} % | {:.2} | {:.0} |",
+                "| {t} | {r} | {wall:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {encode:.4} | {transport:.4} | {wait:.3} | {decode:.4} | {:.2} % | {:.2} | {:.0} |",
                 48.0 / wall,
                 seconds(&text, "dynamics (SPH)"),
                 seconds(&text, "thermodynamics (columns)"),
                 seconds(&text, "new ice"),
                 seconds(&text, "regridding"),
-                send + recv,
-                100.0 * (send + recv) / wall,
+                100.0 * coupling / wall,
                 seconds(&text, "output (snapshots, files)"),
                 peak_rss_mb()
             );

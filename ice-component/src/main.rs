@@ -8,9 +8,7 @@ use std::time::Duration;
 
 use anyhow::{Result, bail};
 use clap::{Args, Parser, Subcommand};
-use ice_component::app::coupled::{
-    BusChoice, DEFAULT_INTERVAL_S, DEFAULT_STEPS, DEFAULT_TIMEOUT_S, PlanChoice, run_ice, run_ocean,
-};
+use ice_component::app::coupled::{BusChoice, DEFAULT_TIMEOUT_S};
 use ice_component::app::coupled_run::{default_scene, launch, run_ice_role};
 use ice_component::app::forcing_roles::run_role;
 use ice_component::app::scene_run::{OutChoice, check_scene, run_scene};
@@ -31,8 +29,6 @@ struct Cli {
 const MAX_TIMEOUT_S: f64 = 86_400.0;
 /// Most coupling steps accepted by `--steps`.
 const MAX_STEPS: u64 = 1_000_000;
-/// Longest accepted `--interval`, s (a day).
-const MAX_INTERVAL_S: f64 = 86_400.0;
 
 /// A number of seconds in `[lo, hi]`, finite.
 fn seconds_in(s: &str, lo: f64, hi: f64) -> Result<f64, String> {
@@ -49,10 +45,6 @@ fn seconds_in(s: &str, lo: f64, hi: f64) -> Result<f64, String> {
 
 fn parse_timeout(s: &str) -> Result<f64, String> {
     seconds_in(s, 0.1, MAX_TIMEOUT_S)
-}
-
-fn parse_interval(s: &str) -> Result<f64, String> {
-    seconds_in(s, 1.0, MAX_INTERVAL_S)
 }
 
 fn parse_steps(s: &str) -> Result<u64, String> {
@@ -125,25 +117,6 @@ impl Bus {
     }
 }
 
-#[derive(Args, Debug, Clone)]
-struct Plan {
-    /// Number of coupling steps (1 to 1000000; default 48).
-    #[arg(long, value_parser = parse_steps)]
-    steps: Option<u64>,
-    /// Coupling interval, seconds (1 to 86400; default 3600).
-    #[arg(long, value_parser = parse_interval)]
-    interval: Option<f64>,
-}
-
-impl Plan {
-    fn choice(&self) -> PlanChoice {
-        PlanChoice {
-            steps: self.steps.unwrap_or(DEFAULT_STEPS),
-            interval_s: self.interval.unwrap_or(DEFAULT_INTERVAL_S),
-        }
-    }
-}
-
 #[derive(Subcommand, Debug)]
 enum Cmd {
     /// The coupled run: without SCENE the embedded Liaodong Bay 48 h case (scenes/liaodong-bay.toml),
@@ -172,12 +145,12 @@ enum Cmd {
         /// Scene file (TOML).
         scene: PathBuf,
     },
-    /// The ice component alone: with --scene, the ice of a coupled scene (waits for the peers
-    /// the scene needs on the bus); without, the ocean-only diagnostic loop (ice at rest).
+    /// The ice of a coupled scene alone: waits on the bus for the peers the scene needs
+    /// (started by hand, or by an outside model), writes the scene's outputs in --out.
     Ice {
         /// Coupled scene file.
         #[arg(long)]
-        scene: Option<PathBuf>,
+        scene: PathBuf,
         /// Output folder (with --scene).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -190,16 +163,17 @@ enum Cmd {
         #[command(flatten)]
         bus: Bus,
     },
-    /// The ocean alone: with --scene, the scene's [ocean] (M2+K1 tide on its grid); without,
-    /// the uniform M2 diagnostic ocean on the Bohai grid (--steps, --interval).
+    /// The ocean of a coupled scene alone ([ocean]: the M2 + K1 standing-wave tide, the ocean
+    /// heat flux and the freezing point on its lon/lat grid).
     Ocean {
         /// Coupled scene file.
         #[arg(long)]
-        scene: Option<PathBuf>,
+        scene: PathBuf,
+        /// Run only the first N coupling steps of the scene.
+        #[arg(long, value_parser = parse_steps)]
+        steps: Option<u64>,
         #[command(flatten)]
         bus: Bus,
-        #[command(flatten)]
-        plan: Plan,
     },
     /// The atmosphere of a coupled scene alone ([atmosphere]: constant, station or analytic
     /// winter weather on its lon/lat grid).
@@ -263,7 +237,7 @@ fn main() -> Result<()> {
         }
         Cmd::Check { scene } => check_scene(&scene),
         Cmd::Ice {
-            scene: Some(scene),
+            scene,
             out,
             force,
             steps,
@@ -274,33 +248,7 @@ fn main() -> Result<()> {
             &OutChoice { dir: out, force },
             steps,
         ),
-        Cmd::Ice {
-            scene: None,
-            out,
-            force,
-            steps,
-            bus,
-        } => {
-            if out.is_some() || force || steps.is_some() {
-                bail!("--out, --force and --steps apply with --scene");
-            }
-            run_ice(&bus.choice()?)
-        }
-        Cmd::Ocean {
-            scene: Some(scene),
-            bus,
-            plan,
-        } => {
-            if plan.interval.is_some() {
-                bail!("--interval applies without --scene (the scene sets the coupling interval)");
-            }
-            run_role(Role::Ocean, &scene, &bus.choice()?, plan.steps)
-        }
-        Cmd::Ocean {
-            scene: None,
-            bus,
-            plan,
-        } => run_ocean(&bus.choice()?, &plan.choice()),
+        Cmd::Ocean { scene, steps, bus } => run_role(Role::Ocean, &scene, &bus.choice()?, steps),
         Cmd::Atmosphere { scene, steps, bus } => {
             run_role(Role::Atmosphere, &scene, &bus.choice()?, steps)
         }

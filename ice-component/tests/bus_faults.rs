@@ -1,8 +1,9 @@
-//! Faults of standalone `seaice ice` / `seaice ocean` processes, over each transport (the
-//! `bus_faults!` block at the bottom instantiates every test once per backend):
+//! Faults of the roles of a coupled scene run by hand (`seaice ice|ocean|atmosphere --scene`),
+//! without a supervisor, over each transport (the `bus_faults!` block at the bottom instantiates
+//! every test once per backend):
 //!
-//! - a peer killed with SIGKILL mid-run is reported by the other within [`DETECT_BOUND`], without
-//!   a supervisor, naming the dead peer (the measured time is printed: run with `--nocapture`);
+//! - a peer killed with SIGKILL mid-run is reported by the other within [`DETECT_BOUND`], naming
+//!   the dead peer (the measured time is printed: run with `--nocapture`);
 //! - a message the ice rejects (NaN) makes it send `Abort`, so the ocean stops at once with the
 //!   ice's reason;
 //! - forcing of the wrong step, at the wrong model time or on another grid is rejected by the
@@ -11,18 +12,25 @@
 //! - a second process with the run id and component of a live one is refused;
 //! - (iceoryx2) a process killed during start-up leaves nothing that a fresh start cannot clean.
 //!
-//! The test itself plays the ocean or the ice where it must send a faulty message.
+//! The scene is the default Liaodong Bay case (48 hourly steps). The test itself plays the
+//! ocean or the ice where it must send a faulty message, with the scene's own grids and fields.
 
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use forcing_mock::ocean::{OceanParams, ocean_fields};
-use ice_component::coupling::ice_loop::ice_at_rest_feedback;
+use ice_component::app::coupled_run::load;
+use ice_component::app::forcing_roles::{grid_of, ocean_of};
+use ice_component::coupling::peers::Role;
+use ice_component::scene::coupled::CoupledScene;
+use interfaces::protocol::describe_grid;
 use interfaces::transport::{self, TransportConfig, zenoh::ZenohConfig};
 use interfaces::{
-    Backend, Body, ComponentName, Control, Direction, FieldSpec, Grid, Handshake, Message,
-    Publisher, RunId, Stream, Subscriber, Topic, Transport, catalogue, codec, testkit,
+    Backend, Body, ComponentName, Control, Direction, Field, FieldSet, FieldSpec, Grid, Handshake,
+    Message, Publisher, RunId, Stream, Subscriber, Topic, Transport, catalogue, codec, testkit,
 };
 use seaice_tests::{Proc, unique_run_id};
+
+mod common;
 
 const SEAICE: &str = env!("CARGO_BIN_EXE_seaice");
 /// Longest wait for anything that must happen (start-up on a loaded 2-core machine included).
@@ -39,46 +47,54 @@ fn free_port() -> u16 {
         .expect("a free loopback port")
 }
 
-/// One run of one backend: its run id and, for zenoh, the endpoint the listening side uses.
+fn scene_path() -> PathBuf {
+    common::repo().join("scenes/liaodong-bay.toml")
+}
+
+fn scene() -> CoupledScene {
+    load(&scene_path(), None).expect("the default scene loads")
+}
+
+/// One run of one backend: its run id, for zenoh the endpoint the listening side uses, and
+/// the ice's output folder.
 struct Bus {
     backend: Backend,
     run: String,
     endpoint: String,
+    out: PathBuf,
 }
 
 impl Bus {
     fn new(backend: Backend, tag: &str) -> Self {
+        let run = unique_run_id(tag);
+        let out = std::env::temp_dir().join(format!("{run}-out"));
         Self {
             backend,
-            run: unique_run_id(tag),
+            run,
             endpoint: format!("tcp/127.0.0.1:{}", free_port()),
+            out,
         }
     }
 
-    /// Command-line arguments of a `seaice` role that listens (zenoh) or connects.
+    /// Command-line arguments of a `seaice` role of the scene that listens (zenoh) or connects.
     fn args(&self, role: &str, listen: bool) -> Vec<String> {
-        let mut v: Vec<String> = [role, "--transport", self.backend.as_str(), "--run-id"]
-            .map(String::from)
-            .to_vec();
+        let mut v: Vec<String> = [role, "--scene"].map(String::from).to_vec();
+        v.push(scene_path().display().to_string());
+        v.extend(["--transport", self.backend.as_str(), "--run-id"].map(String::from));
         v.push(self.run.clone());
         if self.backend == Backend::Zenoh {
             v.push(if listen { "--listen" } else { "--connect" }.into());
             v.push(self.endpoint.clone());
         }
-        v
-    }
-
-    fn ice_args(&self) -> Vec<String> {
-        let mut v = self.args("ice", true);
         v.extend(["--timeout".into(), "60".into()]);
         v
     }
 
-    fn ocean_args(&self, listen: bool) -> Vec<String> {
-        let mut v = self.args("ocean", listen);
-        for a in ["--steps", "1000000", "--interval", "60", "--timeout", "60"] {
-            v.push(a.into());
-        }
+    /// The ice listens; its outputs go to a fresh folder (`k` tells a second ice's apart).
+    fn ice_args(&self, listen: bool, k: usize) -> Vec<String> {
+        let mut v = self.args("ice", listen);
+        v.push("--out".into());
+        v.push(self.out.join(k.to_string()).display().to_string());
         v
     }
 
@@ -104,17 +120,24 @@ impl Bus {
     }
 }
 
+impl Drop for Bus {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.out);
+    }
+}
+
 fn spawn(args: &[String]) -> Proc {
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
     Proc::spawn_env(SEAICE, &a, &[STEP_LOG]).expect("spawn seaice")
 }
 
-/// Starts a standalone ice and ocean and waits until the ice has done a few steps.
-fn running_pair(bus: &Bus) -> (Proc, Proc) {
-    let mut ice = spawn(&bus.ice_args());
-    let ocean = spawn(&bus.ocean_args(false));
-    ice.wait_line("ice step done", T);
-    (ice, ocean)
+/// Starts the scene's ice, ocean and atmosphere and waits until the ice has done a step.
+fn running_trio(bus: &Bus) -> (Proc, Proc, Proc) {
+    let mut ice = spawn(&bus.ice_args(true, 0));
+    let ocean = spawn(&bus.args("ocean", false));
+    let atmosphere = spawn(&bus.args("atmosphere", false));
+    ice.wait_line("ice: step done", T);
+    (ice, ocean, atmosphere)
 }
 
 /// Waits for `p` to exit within `bound` of `t0`; returns the output and the time it took.
@@ -131,18 +154,48 @@ fn exit_after(p: &mut Proc, t0: Instant, bound: Duration, what: &str) -> (String
     (text, dt)
 }
 
+/// The ice must stop within [`DETECT_BOUND`] of `t0` (its "ice: stopping …" line, printed
+/// before it writes its outputs so far) and then exit non-zero; returns its output and the
+/// time to the stop.
+fn ice_stops(ice: &mut Proc, t0: Instant, what: &str) -> (String, Duration) {
+    let line = ice.wait_line("ice: stopping", T);
+    let dt = t0.elapsed();
+    let Some((status, _)) = ice.exit_within(T) else {
+        ice.kill();
+        panic!("{what}: no exit within {T:?}:\n{}", ice.output().join("\n"));
+    };
+    let text = ice.output().join("\n");
+    assert!(!status.success(), "{what}: exited successfully:\n{text}");
+    assert!(!text.contains("panicked"), "{what}: {text}");
+    assert!(
+        dt < DETECT_BOUND,
+        "{what}: stopped after {dt:?} (bound {DETECT_BOUND:?}): {line}\n{text}"
+    );
+    (text, dt)
+}
+
+/// A process that must stop because its run failed: it exits non-zero within `T`.
+fn stops(p: &mut Proc, what: &str) {
+    let Some((status, _)) = p.exit_within(T) else {
+        p.kill();
+        panic!("{what}: no exit within {T:?}:\n{}", p.output().join("\n"));
+    };
+    assert!(!status.success(), "{what}: {}", p.output().join("\n"));
+}
+
 /// SIGKILL of the ocean: the ice exits non-zero within [`DETECT_BOUND`], naming the ocean and
-/// the step it waited for (before: only at its 60 s timeout).
+/// the step it waited for.
 pub fn killed_ocean_is_reported_by_the_ice(backend: Backend) {
     let bus = Bus::new(backend, "kill-ocean");
-    let (mut ice, mut ocean) = running_pair(&bus);
+    let (mut ice, mut ocean, mut atmosphere) = running_trio(&bus);
     ocean.kill();
     let t0 = Instant::now();
-    let (text, dt) = exit_after(&mut ice, t0, DETECT_BOUND, "ice after the ocean's SIGKILL");
+    let (text, dt) = ice_stops(&mut ice, t0, "ice after the ocean's SIGKILL");
     assert!(
-        text.contains("the ocean process is gone (waiting for the forcing of step"),
+        text.contains("the ocean process is gone (waiting for the ocean's forcing of step"),
         "{text}"
     );
+    stops(&mut atmosphere, "the atmosphere after the ice stopped");
     eprintln!("{backend:?}: ice reported the killed ocean after {dt:?}");
 }
 
@@ -150,7 +203,7 @@ pub fn killed_ocean_is_reported_by_the_ice(backend: Backend) {
 /// step it waited for.
 pub fn killed_ice_is_reported_by_the_ocean(backend: Backend) {
     let bus = Bus::new(backend, "kill-ice");
-    let (mut ice, mut ocean) = running_pair(&bus);
+    let (mut ice, mut ocean, mut atmosphere) = running_trio(&bus);
     ice.kill();
     let t0 = Instant::now();
     let (text, dt) = exit_after(
@@ -163,6 +216,13 @@ pub fn killed_ice_is_reported_by_the_ocean(backend: Backend) {
         text.contains("the ice process is gone (waiting for the feedback of step"),
         "{text}"
     );
+    let (text, _) = exit_after(
+        &mut atmosphere,
+        t0,
+        DETECT_BOUND,
+        "atmosphere after the ice's SIGKILL",
+    );
+    assert!(text.contains("the ice process is gone"), "{text}");
     eprintln!("{backend:?}: ocean reported the killed ice after {dt:?}");
 }
 
@@ -185,20 +245,44 @@ fn nan_forcing(run: &RunId) -> Vec<u8> {
     bytes
 }
 
+/// Sends `signal` (e.g. "STOP", "CONT") to the process `p`.
+fn signal(p: &Proc, signal: &str) {
+    let ok = std::process::Command::new("kill")
+        .args([format!("-{signal}"), p.id().to_string()])
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(ok, "kill -{signal} {}", p.id());
+}
+
 /// A NaN in the forcing: the ice rejects it, sends `Abort` with its reason, and the ocean stops
-/// within [`DETECT_BOUND`] with that reason (before: the ocean learnt only at its timeout).
+/// within [`DETECT_BOUND`] with that reason.
+///
+/// The ocean is paused (SIGSTOP) while the bad message goes in, so that it is the only message
+/// the ice can take: a subscriber takes the samples of its publishers in a fixed order, and the
+/// lagged ocean always has its next step ready when the ice asks, so a message from another
+/// publisher would wait until the ocean's Finish.
 pub fn rejected_message_aborts_the_ocean(backend: Backend) {
     let bus = Bus::new(backend, "bad-msg");
-    let (mut ice, mut ocean) = running_pair(&bus);
+    let (mut ice, mut ocean, mut atmosphere) = running_trio(&bus);
     let run = bus.run_id();
     let mut injector = bus.open("injector", false);
     let mut p = injector
         .publisher(&Topic::new(&run, &ComponentName::ocean(), Stream::ToIce))
         .unwrap();
     p.wait_for_subscribers(1, T).unwrap();
+    signal(&ocean, "STOP");
+    // The ice takes what the ocean sent before it stopped and waits for its next step.
+    std::thread::sleep(Duration::from_millis(1500));
     p.publish_unchecked(&nan_forcing(&run)).unwrap();
     let t0 = Instant::now();
-    let (ice_text, _) = exit_after(&mut ice, t0, DETECT_BOUND, "ice after the bad message");
+    // The ice's Abort (it then waits, up to a bound, for its peers to leave: the paused ocean
+    // cannot until it is resumed).
+    let line = ice.wait_line("sent Abort on", T);
+    let dt = t0.elapsed();
+    signal(&ocean, "CONT");
+    assert!(dt < DETECT_BOUND, "ice aborted after {dt:?}: {line}");
+    let t0 = Instant::now();
+    let (ice_text, _) = ice_stops(&mut ice, t0, "ice after the bad message");
     assert!(
         ice_text.contains("the ice rejected the ocean's message") && ice_text.contains("value NaN"),
         "{ice_text}"
@@ -209,11 +293,17 @@ pub fn rejected_message_aborts_the_ocean(backend: Backend) {
             && text.contains("value NaN"),
         "{text}"
     );
+    let (text, _) = exit_after(
+        &mut atmosphere,
+        t0,
+        DETECT_BOUND,
+        "atmosphere after the ice's Abort",
+    );
+    assert!(text.contains("the ice aborted the run"), "{text}");
     eprintln!("{backend:?}: ocean stopped with the ice's reason {dt:?} after the bad message");
 }
 
-/// The test's end of a coupling: three subscribers and three publishers of the peer's and its
-/// own streams.
+/// The test's end of a coupling: subscribers and publishers of the peer's and its own streams.
 struct Fake {
     t: Box<dyn Transport>,
     handshake_in: Box<dyn Subscriber>,
@@ -281,29 +371,56 @@ enum Fault {
     Grid,
 }
 
-const START: f64 = testkit::CASE_START_S;
-const INTERVAL: f64 = 60.0;
+/// A lon/lat grid one row taller than `g`.
+fn taller(g: &Grid) -> Grid {
+    match g.clone() {
+        Grid::LonLat {
+            lon0_deg,
+            lat0_deg,
+            dlon_deg,
+            dlat_deg,
+            nx,
+            ny,
+        } => Grid::LonLat {
+            lon0_deg,
+            lat0_deg,
+            dlon_deg,
+            dlat_deg,
+            nx,
+            ny: ny + 1,
+        },
+        other => panic!("the scene's ocean grid is lon/lat, not {other:?}"),
+    }
+}
 
-/// The test plays the ocean against a real `seaice ice`, sends a forcing message with `fault`:
-/// the ice exits naming expected and received, and the test receives its `Abort` with the same.
-fn ice_rejects_forcing(backend: Backend, fault: Fault, expected: &str) {
+/// The test plays the scene's ocean (its grid, fields and schedule) against a real
+/// `seaice ice` and atmosphere, and sends a forcing message with `fault`: the ice exits naming
+/// expected and received, and the test and the atmosphere receive its `Abort` with the same.
+fn ice_rejects_forcing(backend: Backend, fault: Fault, expected: &dyn Fn(&Grid) -> String) {
     let bus = Bus::new(backend, "bad-forcing");
-    let mut ice = spawn(&bus.ice_args());
+    let s = scene();
+    let grid = grid_of(&s, Role::Ocean).unwrap();
+    let ocean = ocean_of(&s).unwrap();
+    let expected = expected(&grid);
+    let mut ice = spawn(&bus.ice_args(true, 0));
+    let mut atmosphere = spawn(&bus.args("atmosphere", false));
     let mut o = Fake::new(&bus, "ocean", "ice", false);
-    let grid = testkit::cartesian_grid(8, 6);
-    let provides: Vec<FieldSpec> = catalogue::fields_of(Direction::OceanToIce)
-        .map(FieldSpec::of)
+    let provides: Vec<FieldSpec> = ocean
+        .provides()
+        .iter()
+        .map(|n| FieldSpec::of(catalogue::lookup(Direction::OceanToIce, n).unwrap()))
         .collect();
+    let (start, interval) = (s.start_s, s.coupling_interval_s);
     let hs = o.msg(
         0,
-        START,
+        start,
         Body::Handshake(Handshake {
             provides,
             needs: vec![],
             grid: Some(grid.clone()),
-            coupling_interval_s: INTERVAL,
-            start_time_s: START,
-            end_time_s: START + 10.0 * INTERVAL,
+            coupling_interval_s: interval,
+            start_time_s: start,
+            end_time_s: start + s.duration_s,
         }),
     );
     for p in [&mut o.handshake_out, &mut o.data_out, &mut o.control_out] {
@@ -311,58 +428,91 @@ fn ice_rejects_forcing(backend: Backend, fault: Fault, expected: &str) {
     }
     o.handshake_out.publish(&hs).unwrap();
     o.handshake_in.receive(T).expect("the ice's handshake");
-    let p = OceanParams::default();
     let (step, time, on) = match fault {
-        Fault::Step => (1, START + INTERVAL, grid.clone()),
-        Fault::Time => (0, START + 1.0, grid.clone()),
-        Fault::Grid => (0, START, testkit::cartesian_grid(8, 7)),
+        Fault::Step => (1, start + interval, grid.clone()),
+        Fault::Time => (0, start + 1.0, grid.clone()),
+        Fault::Grid => (0, start, taller(&grid)),
     };
-    let forcing = o.msg(step, time, Body::OceanToIce(ocean_fields(&p, &on, time)));
+    let land = vec![false; on.len()];
+    let forcing = o.msg(step, time, Body::OceanToIce(ocean.fields(&on, &land, time)));
     o.data_out.publish(&forcing).unwrap();
     let t0 = Instant::now();
     let reason = o.abort_reason();
     assert!(
-        reason.contains(expected),
-        "{fault:?}: Abort reason: {reason}"
+        reason.contains(&expected),
+        "{fault:?}: Abort reason: {reason}\nexpected: {expected}"
     );
     // Leave, as a peer does on Abort (the ice stays until then, so that its Abort arrives).
     drop(o);
-    let (text, _) = exit_after(&mut ice, t0, DETECT_BOUND, "ice after the faulty forcing");
-    assert!(text.contains(expected), "{fault:?}: {text}");
+    let (text, _) = ice_stops(&mut ice, t0, "ice after the faulty forcing");
+    assert!(text.contains(&expected), "{fault:?}: {text}");
+    let (text, _) = exit_after(
+        &mut atmosphere,
+        t0,
+        DETECT_BOUND,
+        "atmosphere after the ice's Abort",
+    );
+    assert!(text.contains(&expected), "{fault:?}: {text}");
 }
 
 pub fn forcing_of_the_wrong_step_is_rejected(backend: Backend) {
-    ice_rejects_forcing(backend, Fault::Step, "expected step 0, received step 1");
+    ice_rejects_forcing(backend, Fault::Step, &|_| {
+        "expected step 0, received step 1".into()
+    });
 }
 
 pub fn forcing_at_the_wrong_model_time_is_rejected(backend: Backend) {
-    ice_rejects_forcing(
-        backend,
-        Fault::Time,
-        "step 0: expected model time 948674400 s (start + step × interval), received 948674401 s",
-    );
+    ice_rejects_forcing(backend, Fault::Time, &|_| {
+        "step 0: expected model time 948674400 s (start + step × interval), received 948674401 s"
+            .into()
+    });
 }
 
 pub fn forcing_on_another_grid_is_rejected(backend: Backend) {
-    ice_rejects_forcing(
-        backend,
-        Fault::Grid,
-        "expected fields on the handshake's grid 8×6 Cartesian",
-    );
+    ice_rejects_forcing(backend, Fault::Grid, &|g| {
+        format!(
+            "expected fields on the handshake's grid {}, received {}",
+            describe_grid(g),
+            describe_grid(&taller(g))
+        )
+    });
 }
 
-/// The test plays the ice against a real `seaice ocean` and answers step 0 with feedback one
-/// second late, then (in a second run) on another grid: the ocean exits naming expected and
-/// received, and the test receives its `Abort`.
-fn ocean_rejects_feedback(backend: Backend, fault: Fault, expected: &str) {
+/// Feedback to the ocean with every field of the catalogue (zero but the concentration).
+fn feedback_on(grid: &Grid) -> FieldSet {
+    let n = grid.len();
+    FieldSet {
+        grid: grid.clone(),
+        fields: catalogue::fields_of(Direction::IceToOcean)
+            .map(|q| Field {
+                name: q.name.to_owned(),
+                unit: q.unit.to_owned(),
+                data: vec![
+                    if q.name == "ice_concentration" {
+                        0.5
+                    } else {
+                        0.0
+                    };
+                    n
+                ],
+            })
+            .collect(),
+    }
+}
+
+/// The test plays the ice against a real `seaice ocean` of the scene and answers step 0 with
+/// feedback one second late, or on another grid: the ocean exits naming expected and received,
+/// and the test receives its `Abort`.
+fn ocean_rejects_feedback(backend: Backend, fault: Fault, expected: &dyn Fn(&Grid) -> String) {
     let bus = Bus::new(backend, "bad-feedback");
     let mut i = Fake::new(&bus, "ice", "ocean", true);
-    let mut ocean = spawn(&bus.ocean_args(false));
+    let mut ocean = spawn(&bus.args("ocean", false));
     let theirs = i.handshake_in.receive(T).expect("the ocean's handshake");
     let Body::Handshake(hs) = theirs.body else {
         panic!("not a handshake")
     };
     let grid: Grid = hs.grid.clone().unwrap();
+    let expected = expected(&grid);
     let mine = Handshake {
         provides: catalogue::fields_of(Direction::IceToOcean)
             .map(FieldSpec::of)
@@ -381,18 +531,16 @@ fn ocean_rejects_feedback(backend: Backend, fault: Fault, expected: &str) {
     let (time, on) = match fault {
         Fault::Time => (forcing.header.model_time_s + 1.0, grid),
         Fault::Grid => (forcing.header.model_time_s, testkit::cartesian_grid(3, 2)),
-        Fault::Step => unreachable!("the ocean's step check predates this test"),
+        Fault::Step => unreachable!("the ocean's step check has its own tests"),
     };
-    let n = on.len();
-    let fb = ice_at_rest_feedback(&vec![0.1; n], &vec![0.0; n], &vec![2.0; n], &on);
     i.data_out
-        .publish(&i.msg(0, time, Body::IceToOcean(fb)))
+        .publish(&i.msg(0, time, Body::IceToOcean(feedback_on(&on))))
         .unwrap();
     let t0 = Instant::now();
     let reason = i.abort_reason();
     assert!(
-        reason.contains(expected),
-        "{fault:?}: Abort reason: {reason}"
+        reason.contains(&expected),
+        "{fault:?}: Abort reason: {reason}\nexpected: {expected}"
     );
     drop(i);
     let (text, _) = exit_after(
@@ -401,34 +549,32 @@ fn ocean_rejects_feedback(backend: Backend, fault: Fault, expected: &str) {
         DETECT_BOUND,
         "ocean after the faulty feedback",
     );
-    assert!(text.contains(expected), "{fault:?}: {text}");
+    assert!(text.contains(&expected), "{fault:?}: {text}");
 }
 
 pub fn feedback_at_the_wrong_model_time_is_rejected(backend: Backend) {
-    ocean_rejects_feedback(
-        backend,
-        Fault::Time,
-        "step 0: expected model time 948674400 s (start + step × interval), received 948674401 s",
-    );
+    ocean_rejects_feedback(backend, Fault::Time, &|_| {
+        "step 0: expected model time 948674400 s (start + step × interval), received 948674401 s"
+            .into()
+    });
 }
 
 pub fn feedback_on_another_grid_is_rejected(backend: Backend) {
-    ocean_rejects_feedback(
-        backend,
-        Fault::Grid,
-        "expected fields on the handshake's grid 600×480 lon/lat",
-    );
+    ocean_rejects_feedback(backend, Fault::Grid, &|g| {
+        format!(
+            "expected fields on the handshake's grid {}, received {}",
+            describe_grid(g),
+            describe_grid(&testkit::cartesian_grid(3, 2))
+        )
+    });
 }
 
-/// A second ice of a run whose ice is alive is refused at once with "run id in use" (before,
-/// over iceoryx2, both ran and the run failed later with "feedback for step 0 while at step 1").
+/// A second ice of a run whose ice is alive is refused at once with "run id in use".
 pub fn second_ice_of_a_live_run_is_refused(backend: Backend) {
     let bus = Bus::new(backend, "in-use");
-    let mut first = spawn(&bus.ice_args());
-    first.wait_line("waiting for the ocean's handshake", T);
-    let mut args = bus.args("ice", false);
-    args.extend(["--timeout".into(), "60".into()]);
-    let mut second = spawn(&args);
+    let mut first = spawn(&bus.ice_args(true, 0));
+    first.wait_line("waiting for the handshake", T);
+    let mut second = spawn(&bus.ice_args(false, 1));
     let t0 = Instant::now();
     let (text, dt) = exit_after(&mut second, t0, T, "second ice");
     assert!(
@@ -500,9 +646,18 @@ bus_faults!(zenoh, Backend::Zenoh);
 fn iceoryx2_fresh_start_cleans_nodes_killed_during_start_up() {
     let run = unique_run_id("startup-kill");
     let log = ("RUST_LOG", "info,interfaces::transport::iox=debug");
-    let start = |timeout: &str| {
+    let scene = scene_path();
+    let out_base = std::env::temp_dir().join(format!("{run}-out"));
+    let mut k = 0;
+    let mut start = |timeout: &str| {
+        k += 1;
+        let out = out_base.join(k.to_string());
         let args = [
             "ice",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
             "--transport",
             "iceoryx2",
             "--run-id",
@@ -539,6 +694,7 @@ fn iceoryx2_fresh_start_cleans_nodes_killed_during_start_up() {
         text.contains(&format!("no message on seaice/{run}/ocean/handshake")),
         "{text}"
     );
+    let _ = std::fs::remove_dir_all(&out_base);
     for line in out.iter().filter(|l| l.contains("dead iceoryx2 nodes:")) {
         assert!(
             line.ends_with(" 0 failed"),

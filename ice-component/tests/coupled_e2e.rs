@@ -383,6 +383,44 @@ fn the_default_48_h_run_writes_every_output_and_shows_the_papers_behaviour() {
         "{text}"
     );
     assert!(text.contains("time breakdown:"), "{text}");
+    // The coupling is split into its four parts; 48 steps with two peers encode and decode
+    // 2 × 48 messages each way, so neither part can be zero, and the parts add up to the total.
+    let row = |name: &str| -> f64 {
+        let line = text
+            .lines()
+            .find(|l| l.trim_start().starts_with(name))
+            .unwrap_or_else(|| panic!("no row {name:?} in\n{text}"));
+        line.trim_start()[name.len()..]
+            .split_whitespace()
+            .next()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("row {line:?}"))
+    };
+    let parts = [
+        row("coupling: encode"),
+        row("coupling: transport (send + take)"),
+        row("coupling: wait for the peers"),
+        row("coupling: decode"),
+    ];
+    assert!(parts[0] > 0.0 && parts[3] > 0.0, "{parts:?}\n{text}");
+    assert!(
+        parts.iter().all(|p| p.is_finite() && *p >= 0.0),
+        "{parts:?}"
+    );
+    let total: f64 = text
+        .lines()
+        .find_map(|l| {
+            l.split("coupling in all (encode + transport + wait + decode): ")
+                .nth(1)
+        })
+        .and_then(|r| r.split(" s").next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no coupling total in\n{text}"));
+    // Rounding of four printed values (0.0005 s each) on both sides.
+    assert!(
+        (parts.iter().sum::<f64>() - total).abs() <= 0.003,
+        "{parts:?} vs {total}"
+    );
     let m = manifest(&out);
     assert_eq!(m["status"], "complete", "{m}");
     for f in [

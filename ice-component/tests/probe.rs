@@ -536,8 +536,6 @@ fn bad_flag_values_are_usage_errors_naming_the_flag() {
         for cmd in ["run", "ice", "ocean"] {
             cases.push(vec![cmd, "--timeout", v]);
         }
-        // `run` has no --interval (the scene sets it); the scene-less ocean still has.
-        cases.push(vec!["ocean", "--interval", v]);
     }
     for v in ["18446744073709551615", "0", "-1", "1.5", "1e3", "1e30", "x"] {
         cases.push(vec!["run", "--steps", v]);

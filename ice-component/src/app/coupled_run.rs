@@ -470,18 +470,18 @@ fn secs(d: Duration) -> f64 {
 fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_s: f64) {
     let t = &s.times;
     let m = &model.times;
-    let coupling = secs(t.send) + secs(t.receive);
+    let w = &t.wire;
+    let coupling = secs(w.total());
     let pct = |x: f64| 100.0 * x / wall.max(1e-9);
     let rows = [
         ("dynamics (SPH)", secs(m.dynamics)),
         ("thermodynamics (columns)", secs(m.thermodynamics)),
         ("new ice", secs(m.new_ice)),
         ("regridding", secs(t.regrid)),
-        ("coupling: send (encode + transport)", secs(t.send)),
-        (
-            "coupling: receive (wait + transport + decode)",
-            secs(t.receive),
-        ),
+        ("coupling: encode", secs(w.encode)),
+        ("coupling: transport (send + take)", secs(w.transport())),
+        ("coupling: wait for the peers", secs(w.wait)),
+        ("coupling: decode", secs(w.decode)),
         ("output (snapshots, files)", secs(t.output) + out_s),
     ];
     println!(
@@ -502,8 +502,9 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
         pct((wall - accounted).max(0.0))
     );
     println!(
-        "  coupling in all: {coupling:.3} s = {:.2} % of the wall time; {:.1} MB in, {:.1} MB out",
+        "  coupling in all (encode + transport + wait + decode): {coupling:.3} s = {:.2} % of the wall time; without the wait {:.3} s; {:.1} MB in, {:.1} MB out",
         pct(coupling),
+        secs(w.encode + w.transport() + w.decode),
         t.bytes_in as f64 / 1e6,
         t.bytes_out as f64 / 1e6
     );

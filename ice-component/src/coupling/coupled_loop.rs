@@ -19,6 +19,7 @@
 use std::time::{Duration, Instant};
 
 use interfaces::protocol::{ProtocolError, Schedule, check_step_message};
+use interfaces::transport::timing::{self, WireTimes};
 use interfaces::transport::{
     ABORT_LINGER, publish_abort, receive_first_from, receive_from, wait_for_subscribers_of,
     wait_until_gone,
@@ -191,10 +192,10 @@ pub trait Observer {
 /// Wall time of the coupling, summed over the run.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CouplingTimes {
-    /// Receiving forcing: waiting for the peers, the transport and decoding.
-    pub receive: Duration,
-    /// Publishing feedback: encoding and the transport.
-    pub send: Duration,
+    /// The bus from the first step to the end (this thread's part: see
+    /// [`interfaces::transport::timing`]): encoding, the transport both ways, waiting for the
+    /// peers, decoding.
+    pub wire: WireTimes,
     /// Regridding both ways.
     pub regrid: Duration,
     /// The model's steps.
@@ -439,15 +440,14 @@ fn coupled_loop(
     times.output += clock.elapsed();
 
     // 2. Steps.
+    let wire = timing::snapshot();
     for k in 0..steps {
         let t_k = scene.start_s + k as f64 * scene.coupling_interval_s;
         let t_next = scene.start_s + (k + 1) as f64 * scene.coupling_interval_s;
         *at = (k, t_k);
         let mut forcing = Forcing::default();
         for peer in peers.iter_mut() {
-            let clock = Instant::now();
             let msg = receive_step(t, peer, k, steps, timeout)?;
-            times.receive += clock.elapsed();
             let Some((_, set)) = msg.body.field_set() else {
                 unreachable!("check_step_message checks for fields")
             };
@@ -505,7 +505,6 @@ fn coupled_loop(
                 .iter()
                 .map(|f| 8 * f.data.len() as u64)
                 .sum::<u64>();
-            let clock = Instant::now();
             let publisher = match peer.need.role {
                 Role::Ocean => &mut pubs.to_ocean,
                 Role::Atmosphere => &mut pubs.to_atmosphere,
@@ -517,7 +516,6 @@ fn coupled_loop(
                 t_k,
                 Body::fields(peer.need.role.feedback(), set),
             ))?;
-            times.send += clock.elapsed();
         }
         let clock = Instant::now();
         observer
@@ -525,6 +523,7 @@ fn coupled_loop(
             .map_err(CoupledError::Output)?;
         times.output += clock.elapsed();
         summary.steps = k + 1;
+        tracing::debug!(step = k, "ice: step done");
     }
     // 3. Finish.
     *at = (steps, scene.start_s + scene.duration_s);
@@ -559,6 +558,7 @@ fn coupled_loop(
             std::thread::sleep(Duration::from_millis(5));
         }
     }
+    times.wire = timing::snapshot().since(&wire);
     summary.times = times;
     Ok(summary)
 }

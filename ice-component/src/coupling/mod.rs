@@ -2,11 +2,8 @@
 //!
 //! - [`peers`]: which peers a scene needs and the fields it asks of each;
 //! - [`regrid`]: the peers' grids ↔ the SPH plane (bilinear in, conservative deposit out);
-//! - [`coupled_loop`]: the ice's lagged coupling loop with those peers;
-//! - [`ice_loop`]: the checks of the ocean-only loop (handshake, forcing, abort), kept for the
-//!   `seaice ice` diagnostic role.
+//! - [`coupled_loop`]: the ice's lagged coupling loop with those peers.
 
 pub mod coupled_loop;
-pub mod ice_loop;
 pub mod peers;
 pub mod regrid;

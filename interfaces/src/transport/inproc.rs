@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use super::{
     Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
-    check_topic, wait_for_message,
+    check_topic, timing, wait_for_message,
 };
 use crate::codec;
 use crate::message::Message;
@@ -150,16 +150,20 @@ impl Publisher for InProcPublisher {
         &self.topic
     }
     fn publish(&mut self, msg: &Message) -> Result<(), TransportError> {
-        check_topic(&self.topic, msg)?;
-        let bytes = codec::encode_to_vec(msg)?;
-        self.deliver(&bytes)
+        let bytes = timing::encoding(|| {
+            check_topic(&self.topic, msg)?;
+            Ok::<_, TransportError>(codec::encode_to_vec(msg)?)
+        })?;
+        timing::sending(|| self.deliver(&bytes))
     }
     fn publish_encoded(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        codec::decode_for(bytes, &self.topic).map_err(|source| TransportError::Decode {
-            topic: self.key.clone(),
-            source,
+        timing::decoding(|| codec::decode_for(bytes, &self.topic)).map_err(|source| {
+            TransportError::Decode {
+                topic: self.key.clone(),
+                source,
+            }
         })?;
-        self.deliver(bytes)
+        timing::sending(|| self.deliver(bytes))
     }
     #[cfg(feature = "fault-injection")]
     fn publish_unchecked(&mut self, bytes: &[u8]) -> Result<(), TransportError> {

@@ -27,6 +27,7 @@ use crate::topic::Topic;
 
 pub mod inproc;
 pub mod iox;
+pub mod timing;
 pub mod zenoh;
 
 /// Errors of a transport.
@@ -227,7 +228,9 @@ pub trait Subscriber {
     fn receive(&mut self, timeout: Duration) -> Result<Message, TransportError> {
         let topic = self.topic().clone();
         let mut out = None;
-        self.next_with(timeout, &mut |b| out = Some(codec::decode_for(b, &topic)))?;
+        self.next_with(timeout, &mut |b| {
+            out = Some(timing::decoding(|| codec::decode_for(b, &topic)))
+        })?;
         match out {
             Some(Ok(m)) => Ok(m),
             Some(Err(source)) => Err(TransportError::Decode {
@@ -246,7 +249,7 @@ pub trait Subscriber {
         let topic = self.topic().clone();
         let mut out = None;
         self.next_with(timeout, &mut |b| {
-            out = Some(codec::decode_for(b, &topic).map(|_| b.to_vec()))
+            out = Some(timing::decoding(|| codec::decode_for(b, &topic)).map(|_| b.to_vec()))
         })?;
         match out {
             Some(Ok(m)) => Ok(m),
@@ -309,12 +312,17 @@ pub(crate) fn wait_for_message(
     let deadline = start + timeout;
     let spin_until = start + spin.min(timeout);
     loop {
+        timing::begin_take();
+        let clock = Instant::now();
         if try_once()? {
+            timing::add_take(clock.elapsed());
             return Ok(());
         }
+        timing::add_wait(clock.elapsed());
         let now = Instant::now();
         if now < spin_until {
             std::hint::spin_loop();
+            timing::add_wait(now.elapsed());
             continue;
         }
         check_termination()?;
@@ -324,7 +332,10 @@ pub(crate) fn wait_for_message(
                 timeout,
             });
         }
-        block((deadline - now).min(WAIT_SLICE))?;
+        let clock = Instant::now();
+        let blocked = block((deadline - now).min(WAIT_SLICE));
+        timing::add_wait(clock.elapsed());
+        blocked?;
     }
 }
 

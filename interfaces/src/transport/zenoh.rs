@@ -31,7 +31,7 @@ use zenoh::sample::Sample;
 
 use super::{
     Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
-    check_topic, wait_for_message,
+    check_topic, timing, wait_for_message,
 };
 use crate::codec;
 use crate::message::Message;
@@ -337,15 +337,20 @@ impl Publisher for ZenohPublisher {
         &self.topic
     }
     fn publish(&mut self, msg: &Message) -> Result<(), TransportError> {
-        check_topic(&self.topic, msg)?;
-        self.put(codec::encode_to_vec(msg)?)
+        let bytes = timing::encoding(|| {
+            check_topic(&self.topic, msg)?;
+            Ok::<_, TransportError>(codec::encode_to_vec(msg)?)
+        })?;
+        timing::sending(|| self.put(bytes))
     }
     fn publish_encoded(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        codec::decode_for(bytes, &self.topic).map_err(|source| TransportError::Decode {
-            topic: self.topic.to_string(),
-            source,
+        timing::decoding(|| codec::decode_for(bytes, &self.topic)).map_err(|source| {
+            TransportError::Decode {
+                topic: self.topic.to_string(),
+                source,
+            }
         })?;
-        self.put(bytes.to_vec())
+        timing::sending(|| self.put(bytes.to_vec()))
     }
     #[cfg(feature = "fault-injection")]
     fn publish_unchecked(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
