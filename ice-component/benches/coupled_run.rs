@@ -44,9 +44,9 @@ fn main() {
         .unwrap_or(1);
     let tmp = std::env::temp_dir().join(format!("seaice-bench-{}", std::process::id()));
     println!(
-        "| transport | run | wall (s) | model h / wall s | dynamics (s) | thermodynamics (s) | new ice (s) | regridding (s) | encode (s) | transport (s) | wait (s) | decode (s) | coupling % of wall | output (s) | peak RSS of the largest process (MB) |"
+        "| transport | run | wall (s) | model h / wall s | dynamics (s) | thermodynamics (s) | new ice (s) | regridding (s) | encode (s) | transport (s) | wait (s) | decode (s) | liveness + checks (s) | coupling % of wall | output (s) | peak RSS of the largest process (MB) |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for t in transports.split(',') {
         for r in 0..runs {
             let out = tmp.join(format!("{t}-{r}"));
@@ -64,9 +64,10 @@ fn main() {
             let transport = seconds(&text, "coupling: transport (send + take)");
             let wait = seconds(&text, "coupling: wait for the peers");
             let decode = seconds(&text, "coupling: decode");
-            let coupling = encode + transport + wait + decode;
+            let checks = seconds(&text, "coupling: peer liveness and message checks");
+            let coupling = encode + transport + wait + decode + checks;
             println!(
-                "| {t} | {r} | {wall:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {encode:.4} | {transport:.4} | {wait:.3} | {decode:.4} | {:.2} % | {:.2} | {:.0} |",
+                "| {t} | {r} | {wall:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {encode:.4} | {transport:.4} | {wait:.4} | {decode:.4} | {checks:.4} | {:.2} % | {:.2} | {:.0} |",
                 48.0 / wall,
                 seconds(&text, "dynamics (SPH)"),
                 seconds(&text, "thermodynamics (columns)"),

@@ -151,7 +151,7 @@ enum Cmd {
         /// Coupled scene file.
         #[arg(long)]
         scene: PathBuf,
-        /// Output folder (with --scene).
+        /// Output folder (default: a fresh `out/<scene>-<UTC time>`); it must be empty or absent.
         #[arg(long)]
         out: Option<PathBuf>,
         /// Replace a previous run's outputs in --out.

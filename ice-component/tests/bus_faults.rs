@@ -174,15 +174,6 @@ fn ice_stops(ice: &mut Proc, t0: Instant, what: &str) -> (String, Duration) {
     (text, dt)
 }
 
-/// A process that must stop because its run failed: it exits non-zero within `T`.
-fn stops(p: &mut Proc, what: &str) {
-    let Some((status, _)) = p.exit_within(T) else {
-        p.kill();
-        panic!("{what}: no exit within {T:?}:\n{}", p.output().join("\n"));
-    };
-    assert!(!status.success(), "{what}: {}", p.output().join("\n"));
-}
-
 /// SIGKILL of the ocean: the ice exits non-zero within [`DETECT_BOUND`], naming the ocean and
 /// the step it waited for.
 pub fn killed_ocean_is_reported_by_the_ice(backend: Backend) {
@@ -195,7 +186,17 @@ pub fn killed_ocean_is_reported_by_the_ice(backend: Backend) {
         text.contains("the ocean process is gone (waiting for the ocean's forcing of step"),
         "{text}"
     );
-    stops(&mut atmosphere, "the atmosphere after the ice stopped");
+    // The ice's Abort names the dead ocean; the atmosphere stops with that reason.
+    let (text, _) = exit_after(
+        &mut atmosphere,
+        t0,
+        2 * DETECT_BOUND,
+        "atmosphere after the ice's Abort",
+    );
+    assert!(
+        text.contains("the ice aborted the run") && text.contains("the ocean process is gone"),
+        "{text}"
+    );
     eprintln!("{backend:?}: ice reported the killed ocean after {dt:?}");
 }
 
@@ -462,10 +463,7 @@ pub fn forcing_of_the_wrong_step_is_rejected(backend: Backend) {
 }
 
 pub fn forcing_at_the_wrong_model_time_is_rejected(backend: Backend) {
-    ice_rejects_forcing(backend, Fault::Time, &|_| {
-        "step 0: expected model time 948674400 s (start + step × interval), received 948674401 s"
-            .into()
-    });
+    ice_rejects_forcing(backend, Fault::Time, &|_| late_by_a_second());
 }
 
 pub fn forcing_on_another_grid_is_rejected(backend: Backend) {
@@ -476,6 +474,15 @@ pub fn forcing_on_another_grid_is_rejected(backend: Backend) {
             describe_grid(&taller(g))
         )
     });
+}
+
+/// "step 0: expected model time t_0 s …, received t_0 + 1 s" for the scene's start t_0.
+fn late_by_a_second() -> String {
+    let t0 = scene().start_s;
+    format!(
+        "step 0: expected model time {t0} s (start + step × interval), received {} s",
+        t0 + 1.0
+    )
 }
 
 /// Feedback to the ocean with every field of the catalogue (zero but the concentration).
@@ -530,7 +537,7 @@ fn ocean_rejects_feedback(backend: Backend, fault: Fault, expected: &dyn Fn(&Gri
     let forcing = i.data_in.receive(T).expect("the forcing of step 0");
     let (time, on) = match fault {
         Fault::Time => (forcing.header.model_time_s + 1.0, grid),
-        Fault::Grid => (forcing.header.model_time_s, testkit::cartesian_grid(3, 2)),
+        Fault::Grid => (forcing.header.model_time_s, taller(&grid)),
         Fault::Step => unreachable!("the ocean's step check has its own tests"),
     };
     i.data_out
@@ -553,10 +560,7 @@ fn ocean_rejects_feedback(backend: Backend, fault: Fault, expected: &dyn Fn(&Gri
 }
 
 pub fn feedback_at_the_wrong_model_time_is_rejected(backend: Backend) {
-    ocean_rejects_feedback(backend, Fault::Time, &|_| {
-        "step 0: expected model time 948674400 s (start + step × interval), received 948674401 s"
-            .into()
-    });
+    ocean_rejects_feedback(backend, Fault::Time, &|_| late_by_a_second());
 }
 
 pub fn feedback_on_another_grid_is_rejected(backend: Backend) {
@@ -564,7 +568,7 @@ pub fn feedback_on_another_grid_is_rejected(backend: Backend) {
         format!(
             "expected fields on the handshake's grid {}, received {}",
             describe_grid(g),
-            describe_grid(&testkit::cartesian_grid(3, 2))
+            describe_grid(&taller(g))
         )
     });
 }

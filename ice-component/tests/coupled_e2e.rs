@@ -383,8 +383,9 @@ fn the_default_48_h_run_writes_every_output_and_shows_the_papers_behaviour() {
         "{text}"
     );
     assert!(text.contains("time breakdown:"), "{text}");
-    // The coupling is split into its four parts; 48 steps with two peers encode and decode
-    // 2 × 48 messages each way, so neither part can be zero, and the parts add up to the total.
+    // The coupling is split into its parts, counted inside the transports; 48 steps with two
+    // peers encode and decode 2 × 48 messages each way, so neither part is zero, and together
+    // they fit in the time the loop measured around its calls to the bus (a separate clock).
     let row = |name: &str| -> f64 {
         let line = text
             .lines()
@@ -407,19 +408,25 @@ fn the_default_48_h_run_writes_every_output_and_shows_the_papers_behaviour() {
         parts.iter().all(|p| p.is_finite() && *p >= 0.0),
         "{parts:?}"
     );
+    let checks = row("coupling: peer liveness and message checks");
     let total: f64 = text
         .lines()
         .find_map(|l| {
-            l.split("coupling in all (encode + transport + wait + decode): ")
+            l.split("coupling in all (its calls to the bus, timed around them): ")
                 .nth(1)
         })
         .and_then(|r| r.split(" s").next())
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("no coupling total in\n{text}"));
-    // Rounding of four printed values (0.0005 s each) on both sides.
+    // Printed to 0.1 ms: four values rounded, 0.2 ms in all.
+    let inside: f64 = parts.iter().sum();
     assert!(
-        (parts.iter().sum::<f64>() - total).abs() <= 0.003,
-        "{parts:?} vs {total}"
+        inside <= total + 2e-4,
+        "{parts:?} exceed the calls' {total} s"
+    );
+    assert!(
+        (inside + checks - total).abs() <= 3e-4,
+        "{parts:?} + {checks} vs {total}"
     );
     let m = manifest(&out);
     assert_eq!(m["status"], "complete", "{m}");

@@ -398,12 +398,14 @@ fn the_sph_and_the_columns_share_one_ice_density() {
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains(&format!("dynamics.{key} = {}", value.trim_end_matches(".0")))
-                && e.contains("once, in [thermodynamics]"),
+            e.contains(&format!(
+                "dynamics.{key} = {}",
+                value.trim_end_matches(".0")
+            )) && e.contains("once, in [thermodynamics]"),
             "{e}"
         );
     }
-    let e = IceModel::new(
+    let refused = IceModel::new(
         ModelSettings {
             dynamics: true,
             thermodynamics: true,
@@ -426,12 +428,26 @@ fn the_sph_and_the_columns_share_one_ice_density() {
         },
         Particles::default(),
         -10.0,
-        FrazilNodes::new(&[], &LocalProjection { lon0: 121.0, lat0: 40.5 }, 4e6),
-    )
-    .err()
-    .expect("different densities are refused");
+        FrazilNodes::new(
+            &[],
+            &LocalProjection {
+                lon0: 121.0,
+                lat0: 40.5,
+            },
+            4e6,
+        ),
+    );
+    let Err(e) = refused else {
+        panic!("different densities are refused")
+    };
     assert!(
-        matches!(e, ModelError::Inconsistent { name: "rho_ice", .. }),
+        matches!(
+            e,
+            ModelError::Inconsistent {
+                name: "rho_ice",
+                ..
+            }
+        ),
         "{e}"
     );
 }

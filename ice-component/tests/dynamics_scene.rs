@@ -169,7 +169,10 @@ fn scene_errors_name_the_field_value_and_range() {
             vec!["missing.txt", "cannot read"],
         ),
         (
-            text.replace("tide_direction_deg = 30.0", "tide_direction_deg = 30.0\ntide_period_s = -1.0"),
+            text.replace(
+                "tide_direction_deg = 30.0",
+                "tide_direction_deg = 30.0\ntide_period_s = -1.0",
+            ),
             vec!["forcing.tide_period_s = -1", "[60, 10000000] s"],
         ),
     ];
@@ -248,7 +251,11 @@ fn the_tide_has_one_phase_convention_at_absolute_time() {
     // t − t_ref carries the rounding of times near 1e9 s (≈ 1e-7 s): 1e-11 m/s here.
     let q = parse(&text).unwrap();
     let t_ref = q.start_s + 0.25 * M2;
-    assert!(speed(&q, q.start_s).abs() < 1e-9, "{}", speed(&q, q.start_s));
+    assert!(
+        speed(&q, q.start_s).abs() < 1e-9,
+        "{}",
+        speed(&q, q.start_s)
+    );
     assert!((speed(&q, t_ref) - 0.5).abs() < 1e-9);
     let e = parse(&scene_text().replace(
         "tide_direction_deg = 30.0",

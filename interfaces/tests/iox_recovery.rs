@@ -2,9 +2,9 @@
 //! its dynamic configuration (a SIGKILL during start-up) is removed and created afresh by the
 //! next process that opens it, instead of failing with `HangsInCreation` for ever.
 //!
-//! The killed creator's leftovers are reproduced exactly: the finished (read-only) static
-//! configuration of a real service of the same name, back-dated past the creation timeout,
-//! without any dynamic configuration.
+//! The killed creator's leftovers are reproduced exactly from a real service of the same name:
+//! its finished (read-only) static configurations, back-dated past the creation timeout, either
+//! without any dynamic configuration or with a write-only (never initialised) one.
 
 use std::os::unix::fs::PermissionsExt;
 use std::time::{Duration, SystemTime};
@@ -30,40 +30,51 @@ fn configs_of(dir: &std::path::Path, topic: &Topic) -> Vec<(std::path::PathBuf, 
         .collect()
 }
 
-#[test]
-fn a_service_left_without_its_dynamic_part_is_recreated() {
-    let run = RunId::new(format!("iox-hung-{}", std::process::id())).unwrap();
-    let topic = Topic::new(&run, &ComponentName::ocean(), Stream::ToIce);
-    let (dir, creation_timeout) = iox::service_directory();
-    // 1. A real service: its static configurations as iceoryx2 writes them.
-    let saved = {
-        let mut t = open(&run);
-        let _p = t.publisher(&topic).unwrap();
-        configs_of(&dir, &topic)
-    };
-    assert!(
-        !saved.is_empty(),
-        "no static configuration of {topic} in {}",
-        dir.display()
-    );
-    // Dropping the last port and node removed the service.
-    assert!(configs_of(&dir, &topic).is_empty());
-    // 2. What a creator killed before its dynamic configuration leaves: the finished static
-    // configuration alone, older than the creation timeout.
-    let old = SystemTime::now() - creation_timeout - Duration::from_secs(5);
-    for (path, text) in &saved {
-        std::fs::write(path, text).unwrap();
-        let f = std::fs::File::options().write(true).open(path).unwrap();
-        f.set_modified(old).unwrap();
-        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o400)).unwrap();
-    }
-    // 3. A fresh process opens the service: it is removed and created again, and it works.
-    let mut t = open(&run);
-    let mut p = t.publisher(&topic).expect("the hung service is replaced");
-    let mut s = t.subscriber(&topic).unwrap();
+/// The dynamic segments in /dev/shm of the services whose static configurations are `saved`.
+fn dynamic_segments_of(saved: &[(std::path::PathBuf, String)]) -> Vec<std::path::PathBuf> {
+    let ids: Vec<String> = saved
+        .iter()
+        .map(|(_, text)| {
+            let value = |key: &str| -> u128 {
+                text.lines()
+                    .find_map(|l| l.strip_prefix(key))
+                    .and_then(|r| r.trim_start().strip_prefix('='))
+                    .and_then(|v| v.trim().parse().ok())
+                    .unwrap_or_else(|| panic!("{key} in {text}"))
+            };
+            format!(
+                "_{}.dynamic",
+                value("unique_value") << 64 | value("payload_value")
+            )
+        })
+        .collect();
+    std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            ids.iter()
+                .any(|id| p.to_string_lossy().ends_with(id.as_str()))
+        })
+        .collect()
+}
+
+/// Writes `text` at `path` with `mode`, last modified `age` ago.
+fn leave(path: &std::path::Path, bytes: &[u8], mode: u32, age: Duration) {
+    std::fs::write(path, bytes).unwrap();
+    let f = std::fs::File::options().write(true).open(path).unwrap();
+    f.set_modified(SystemTime::now() - age).unwrap();
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(mode)).unwrap();
+}
+
+/// Opens `topic` in a fresh process-like transport and checks a message goes through.
+fn works(run: &RunId, topic: &Topic) {
+    let mut t = open(run);
+    let mut p = t.publisher(topic).expect("the hung service is replaced");
+    let mut s = t.subscriber(topic).unwrap();
     p.wait_for_subscribers(1, Duration::from_secs(10)).unwrap();
     let msg = interfaces::testkit::ocean_message(
-        &run,
+        run,
         &interfaces::testkit::cartesian_grid(3, 2),
         2,
         0,
@@ -71,4 +82,51 @@ fn a_service_left_without_its_dynamic_part_is_recreated() {
     );
     p.publish(&msg).unwrap();
     assert_eq!(s.receive(Duration::from_secs(10)).unwrap(), msg);
+}
+
+/// A killed creator's leftovers: the finished static configurations of `topic`'s services,
+/// and, if `dynamic_unfinished`, their dynamic segments as write-only never-initialised ones.
+fn hung_service(tag: &str, dynamic_unfinished: bool) -> (RunId, Topic) {
+    let run = RunId::new(format!("iox-hung-{tag}-{}", std::process::id())).unwrap();
+    let topic = Topic::new(&run, &ComponentName::ocean(), Stream::ToIce);
+    let (dir, creation_timeout) = iox::service_directory();
+    // A real service: its static configurations and dynamic segments as iceoryx2 writes them.
+    let (saved, segments) = {
+        let mut t = open(&run);
+        let _p = t.publisher(&topic).unwrap();
+        let saved = configs_of(&dir, &topic);
+        let segments = dynamic_segments_of(&saved);
+        (saved, segments)
+    };
+    assert!(
+        !saved.is_empty(),
+        "no static configuration of {topic} in {}",
+        dir.display()
+    );
+    assert_eq!(segments.len(), saved.len(), "{segments:?}");
+    // Dropping the last port and node removed the service.
+    assert!(configs_of(&dir, &topic).is_empty());
+    let old = creation_timeout + Duration::from_secs(5);
+    for (path, text) in &saved {
+        leave(path, text.as_bytes(), 0o400, old);
+    }
+    if dynamic_unfinished {
+        // Sized (so the start-up sweep of empty segments leaves them) but never initialised.
+        for seg in &segments {
+            leave(seg, &[0u8; 4096], 0o200, old);
+        }
+    }
+    (run, topic)
+}
+
+#[test]
+fn a_service_left_without_its_dynamic_part_is_recreated() {
+    let (run, topic) = hung_service("none", false);
+    works(&run, &topic);
+}
+
+#[test]
+fn a_service_left_with_a_never_initialised_dynamic_part_is_recreated() {
+    let (run, topic) = hung_service("uninit", true);
+    works(&run, &topic);
 }

@@ -471,7 +471,7 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
     let t = &s.times;
     let m = &model.times;
     let w = &t.wire;
-    let coupling = secs(w.total());
+    let coupling = secs(t.calls.max(w.total()));
     let pct = |x: f64| 100.0 * x / wall.max(1e-9);
     let rows = [
         ("dynamics (SPH)", secs(m.dynamics)),
@@ -482,6 +482,10 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
         ("coupling: transport (send + take)", secs(w.transport())),
         ("coupling: wait for the peers", secs(w.wait)),
         ("coupling: decode", secs(w.decode)),
+        (
+            "coupling: peer liveness and message checks",
+            secs(t.calls.saturating_sub(w.total())),
+        ),
         ("output (snapshots, files)", secs(t.output) + out_s),
     ];
     println!(
@@ -492,19 +496,19 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
     );
     println!("time breakdown:");
     for (name, v) in rows {
-        println!("  {name:<46} {v:8.3} s  {:5.1} %", pct(v));
+        println!("  {name:<46} {v:9.4} s  {:5.1} %", pct(v));
     }
     let accounted: f64 = rows.iter().map(|r| r.1).sum();
     println!(
-        "  {:<46} {:8.3} s  {:5.1} %",
+        "  {:<46} {:9.4} s  {:5.1} %",
         "other (start-up, handshakes)",
         (wall - accounted).max(0.0),
         pct((wall - accounted).max(0.0))
     );
     println!(
-        "  coupling in all (encode + transport + wait + decode): {coupling:.3} s = {:.2} % of the wall time; without the wait {:.3} s; {:.1} MB in, {:.1} MB out",
+        "  coupling in all (its calls to the bus, timed around them): {coupling:.4} s = {:.2} % of the wall time; without the wait {:.4} s; {:.1} MB in, {:.1} MB out",
         pct(coupling),
-        secs(w.encode + w.transport() + w.decode),
+        secs(t.calls.max(w.total()).saturating_sub(w.wait)),
         t.bytes_in as f64 / 1e6,
         t.bytes_out as f64 / 1e6
     );

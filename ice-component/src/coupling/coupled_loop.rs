@@ -196,6 +196,10 @@ pub struct CouplingTimes {
     /// [`interfaces::transport::timing`]): encoding, the transport both ways, waiting for the
     /// peers, decoding.
     pub wire: WireTimes,
+    /// The same span measured around the loop's calls to the bus (receive with its peer
+    /// liveness checks and message checks, publish, the wait for the peers to leave): at least
+    /// `wire.total()`; the rest is liveness and protocol checks.
+    pub calls: Duration,
     /// Regridding both ways.
     pub regrid: Duration,
     /// The model's steps.
@@ -447,7 +451,9 @@ fn coupled_loop(
         *at = (k, t_k);
         let mut forcing = Forcing::default();
         for peer in peers.iter_mut() {
+            let clock = Instant::now();
             let msg = receive_step(t, peer, k, steps, timeout)?;
+            times.calls += clock.elapsed();
             let Some((_, set)) = msg.body.field_set() else {
                 unreachable!("check_step_message checks for fields")
             };
@@ -509,6 +515,7 @@ fn coupled_loop(
                 Role::Ocean => &mut pubs.to_ocean,
                 Role::Atmosphere => &mut pubs.to_atmosphere,
             };
+            let clock = Instant::now();
             publisher.publish(&Message::new(
                 &run,
                 &ice,
@@ -516,6 +523,7 @@ fn coupled_loop(
                 t_k,
                 Body::fields(peer.need.role.feedback(), set),
             ))?;
+            times.calls += clock.elapsed();
         }
         let clock = Instant::now();
         observer
@@ -528,6 +536,7 @@ fn coupled_loop(
     // 3. Finish.
     *at = (steps, scene.start_s + scene.duration_s);
     let mut last = None;
+    let finish = Instant::now();
     for peer in peers.iter_mut() {
         match receive_step(t, peer, steps, steps, timeout)? {
             msg @ Message {
@@ -558,6 +567,7 @@ fn coupled_loop(
             std::thread::sleep(Duration::from_millis(5));
         }
     }
+    times.calls += finish.elapsed();
     times.wire = timing::snapshot().since(&wire);
     summary.times = times;
     Ok(summary)

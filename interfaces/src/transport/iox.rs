@@ -284,38 +284,62 @@ impl IoxTransport {
         };
         for entry in entries.flatten() {
             let path = entry.path();
-            let Ok(meta) = entry.metadata() else { continue };
-            if !(meta.is_file()
-                && older_than(&meta, g.creation_timeout)
-                && path.to_string_lossy().ends_with(&suffix))
+            if !path.to_string_lossy().ends_with(&suffix) {
+                continue;
+            }
+            // Age, mode and content from one open file, and the same file still at the path
+            // when it is removed: a peer that removed these leftovers first may be creating
+            // the service afresh under the same name.
+            let Ok(mut file) = std::fs::File::open(&path) else {
+                continue;
+            };
+            let Ok(meta) = file.metadata() else { continue };
+            if !(meta.is_file() && older_than(&meta, g.creation_timeout)) {
+                continue;
+            }
+            let mut text = String::new();
+            if std::io::Read::read_to_string(&mut file, &mut text).is_err()
+                || !(text.lines().any(|l| l == name_line) && text.contains(&pattern_line))
             {
                 continue;
             }
-            let Ok(text) = std::fs::read_to_string(&path) else {
-                continue;
+            let same_file = || {
+                std::fs::metadata(&path).is_ok_and(|now| {
+                    use std::os::unix::fs::MetadataExt;
+                    now.ino() == meta.ino() && now.mtime_nsec() == meta.mtime_nsec()
+                })
             };
-            if !(text.lines().any(|l| l == name_line) && text.contains(&pattern_line)) {
-                continue;
-            }
             if meta.permissions().mode() & 0o777 == 0o600 {
-                remove(&path, "unfinished configuration of the hung service");
+                if same_file() {
+                    remove(&path, "unfinished configuration of the hung service");
+                }
                 continue;
             }
             let Some(id) = unique_service_id(&text) else {
                 continue;
             };
             let tail = format!("_{id}{dynamic_suffix}");
-            let dynamic = std::fs::read_dir(SHM_DIR).ok().and_then(|d| {
-                d.flatten()
-                    .find(|e| e.file_name().to_string_lossy().ends_with(&tail))
-            });
+            let shm = match std::fs::read_dir(SHM_DIR) {
+                Ok(d) => d,
+                Err(e) => {
+                    tracing::warn!("cannot list {SHM_DIR}: {e}; leaving {}", path.display());
+                    continue;
+                }
+            };
+            let dynamic = shm
+                .flatten()
+                .find(|e| e.file_name().to_string_lossy().ends_with(&tail));
             match dynamic {
-                None => remove(&path, "configuration of the hung service (no dynamic part)"),
+                None if same_file() => {
+                    remove(&path, "configuration of the hung service (no dynamic part)");
+                }
+                None => {}
                 Some(d) => {
-                    let unfinished = d
-                        .metadata()
-                        .is_ok_and(|m| m.permissions().mode() & 0o777 == 0o200);
-                    if unfinished {
+                    let unfinished = d.metadata().is_ok_and(|m| {
+                        m.permissions().mode() & 0o777 == 0o200
+                            && older_than(&m, g.creation_timeout)
+                    });
+                    if unfinished && same_file() {
                         remove(
                             &d.path(),
                             "never-initialised dynamic part of the hung service",

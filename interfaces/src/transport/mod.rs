@@ -348,6 +348,15 @@ pub fn receive_first(
 ) -> Result<(usize, Message), TransportError> {
     const POLL: Duration = Duration::from_millis(5);
     let deadline = Instant::now() + timeout;
+    // What is already there first, on every subscriber (a Finish on the control stream must not
+    // wait for a poll of the data stream).
+    for (k, s) in subs.iter_mut().enumerate() {
+        match s.receive(Duration::ZERO) {
+            Ok(m) => return Ok((k, m)),
+            Err(TransportError::Timeout { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
     loop {
         for (k, s) in subs.iter_mut().enumerate() {
             let wait = if k == 0 { POLL } else { Duration::ZERO };
@@ -400,6 +409,11 @@ pub fn receive_first_from(
     timeout: Duration,
 ) -> Result<(usize, Message), TransportError> {
     let deadline = Instant::now() + timeout;
+    // A message already there needs no liveness check (which, over iceoryx2, lists the nodes).
+    match receive_first(subs, Duration::ZERO) {
+        Err(TransportError::Timeout { .. }) => {}
+        other => return other,
+    }
     loop {
         if let Err(gone) = check_peer(t, peer, waiting_for) {
             // What the peer sent before it left (its Abort, typically) comes first.
