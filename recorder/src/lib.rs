@@ -1,8 +1,11 @@
 //! # recorder — records every coupling exchange and replays it
 //!
 //! The recorder is a passive subscriber of every stream of a run. This crate so far holds what
-//! it subscribes to ([`recorded_topics`]); writing MCAP files and replaying them as the forcing
-//! of a new run are the subject of a later issue.
+//! it subscribes to ([`recorded_topics`]) and the recording file ([`file`]: MCAP, one channel
+//! per topic, the wire bytes as they crossed the bus); the recorder process, inspection and
+//! replay as the forcing of a new run come next (issue 11).
+
+pub mod file;
 
 use interfaces::{ComponentName, RunId, Stream, Topic};
 
