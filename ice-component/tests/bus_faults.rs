@@ -374,24 +374,12 @@ enum Fault {
 
 /// A lon/lat grid one row taller than `g`.
 fn taller(g: &Grid) -> Grid {
-    match g.clone() {
-        Grid::LonLat {
-            lon0_deg,
-            lat0_deg,
-            dlon_deg,
-            dlat_deg,
-            nx,
-            ny,
-        } => Grid::LonLat {
-            lon0_deg,
-            lat0_deg,
-            dlon_deg,
-            dlat_deg,
-            nx,
-            ny: ny + 1,
-        },
-        other => panic!("the scene's ocean grid is lon/lat, not {other:?}"),
-    }
+    let mut g = g.clone();
+    let Grid::LonLat { ny, .. } = &mut g else {
+        panic!("the scene's ocean grid is lon/lat, not {g:?}")
+    };
+    *ny += 1;
+    g
 }
 
 /// The test plays the scene's ocean (its grid, fields and schedule) against a real

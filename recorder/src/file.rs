@@ -93,6 +93,14 @@ pub struct RecordingWriter {
     messages: u64,
 }
 
+/// The error of the MCAP writer of `path`.
+fn write_error(path: &Path) -> impl Fn(mcap::McapError) -> RecordError + '_ {
+    move |e| RecordError::Write {
+        path: path.to_owned(),
+        message: e.to_string(),
+    }
+}
+
 impl RecordingWriter {
     /// Creates (or truncates) `path` and writes the MCAP header and the schema.
     pub fn create(path: &Path) -> Result<Self, RecordError> {
@@ -100,19 +108,15 @@ impl RecordingWriter {
             path: path.to_owned(),
             source,
         })?;
-        let werr = |e: mcap::McapError| RecordError::Write {
-            path: path.to_owned(),
-            message: e.to_string(),
-        };
         let mut writer = mcap::WriteOptions::new()
             .profile("seaice")
             .compression(None)
             .chunk_size(Some(CHUNK_BYTES))
             .create(BufWriter::new(file))
-            .map_err(werr)?;
+            .map_err(write_error(path))?;
         let schema = writer
             .add_schema(SCHEMA_NAME, SCHEMA_ENCODING, WIRE_LAYOUT.as_bytes())
-            .map_err(werr)?;
+            .map_err(write_error(path))?;
         Ok(Self {
             path: path.to_owned(),
             writer: Some(writer),
@@ -121,13 +125,6 @@ impl RecordingWriter {
             sequence: HashMap::new(),
             messages: 0,
         })
-    }
-
-    fn werr(&self, e: mcap::McapError) -> RecordError {
-        RecordError::Write {
-            path: self.path.clone(),
-            message: e.to_string(),
-        }
     }
 
     /// Appends `bytes` (an encoded message) on `topic`'s channel, with log time `model_time_s`
@@ -140,6 +137,7 @@ impl RecordingWriter {
         bytes: &[u8],
     ) -> Result<(), RecordError> {
         let log_time = log_time_ns(topic, model_time_s)?;
+        let err = write_error(&self.path);
         let Some(w) = self.writer.as_mut() else {
             return Err(RecordError::Write {
                 path: self.path.clone(),
@@ -151,10 +149,7 @@ impl RecordingWriter {
             None => {
                 let c = w
                     .add_channel(self.schema, topic, MESSAGE_ENCODING, &BTreeMap::new())
-                    .map_err(|e| RecordError::Write {
-                        path: self.path.clone(),
-                        message: e.to_string(),
-                    })?;
+                    .map_err(&err)?;
                 self.channels.insert(topic.to_owned(), c);
                 c
             }
@@ -167,9 +162,7 @@ impl RecordingWriter {
             publish_time: publish_ns,
         };
         *seq += 1;
-        let w = self.writer.as_mut().expect("checked above");
-        let r = w.write_to_known_channel(&header, bytes);
-        r.map_err(|e| self.werr(e))?;
+        w.write_to_known_channel(&header, bytes).map_err(&err)?;
         self.messages += 1;
         Ok(())
     }
@@ -177,11 +170,10 @@ impl RecordingWriter {
     /// Closes the open chunk and flushes it to the file: a file cut after this keeps every
     /// message written so far.
     pub fn flush(&mut self) -> Result<(), RecordError> {
-        if let Some(w) = self.writer.as_mut() {
-            let r = w.flush();
-            r.map_err(|e| self.werr(e))?;
+        match self.writer.as_mut() {
+            Some(w) => w.flush().map_err(write_error(&self.path)),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// Messages written so far.
@@ -192,10 +184,10 @@ impl RecordingWriter {
     /// Writes the summary and index and closes the file.
     pub fn finish(mut self) -> Result<(), RecordError> {
         match self.writer.take() {
-            Some(mut w) => {
-                let r = w.finish();
-                r.map(|_summary| ()).map_err(|e| self.werr(e))
-            }
+            Some(mut w) => w
+                .finish()
+                .map(|_summary| ())
+                .map_err(write_error(&self.path)),
             None => Ok(()),
         }
     }

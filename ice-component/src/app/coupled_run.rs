@@ -471,7 +471,8 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
     let t = &s.times;
     let m = &model.times;
     let w = &t.wire;
-    let coupling = secs(t.calls.max(w.total()));
+    let calls = t.calls.max(w.total());
+    let coupling = secs(calls);
     let pct = |x: f64| 100.0 * x / wall.max(1e-9);
     let rows = [
         ("dynamics (SPH)", secs(m.dynamics)),
@@ -484,7 +485,7 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
         ("coupling: decode", secs(w.decode)),
         (
             "coupling: peer liveness and message checks",
-            secs(t.calls.saturating_sub(w.total())),
+            secs(calls - w.total()),
         ),
         ("output (snapshots, files)", secs(t.output) + out_s),
     ];
@@ -508,7 +509,7 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
     println!(
         "  coupling in all (its calls to the bus, timed around them): {coupling:.4} s = {:.2} % of the wall time; without the wait {:.4} s; {:.1} MB in, {:.1} MB out",
         pct(coupling),
-        secs(t.calls.max(w.total()).saturating_sub(w.wait)),
+        secs(calls - w.wait),
         t.bytes_in as f64 / 1e6,
         t.bytes_out as f64 / 1e6
     );

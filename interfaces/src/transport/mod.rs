@@ -348,30 +348,30 @@ pub fn receive_first(
 ) -> Result<(usize, Message), TransportError> {
     const POLL: Duration = Duration::from_millis(5);
     let deadline = Instant::now() + timeout;
-    // What is already there first, on every subscriber (a Finish on the control stream must not
-    // wait for a poll of the data stream).
-    for (k, s) in subs.iter_mut().enumerate() {
-        match s.receive(Duration::ZERO) {
-            Ok(m) => return Ok((k, m)),
-            Err(TransportError::Timeout { .. }) => {}
-            Err(e) => return Err(e),
-        }
-    }
+    let take = |k: usize, s: &mut dyn Subscriber, wait| match s.receive(wait) {
+        Ok(m) => Ok(Some((k, m))),
+        Err(TransportError::Timeout { .. }) => Ok(None),
+        Err(e) => Err(e),
+    };
     loop {
+        // What is already there, on every subscriber (a Finish on the control stream must not
+        // wait for a poll of the data stream); then a short wait on the first, never past the
+        // deadline (so a zero timeout is one pass).
         for (k, s) in subs.iter_mut().enumerate() {
-            let wait = if k == 0 { POLL } else { Duration::ZERO };
-            match s.receive(wait) {
-                Ok(m) => return Ok((k, m)),
-                Err(TransportError::Timeout { .. }) => {}
-                Err(e) => return Err(e),
+            if let Some(got) = take(k, &mut **s, Duration::ZERO)? {
+                return Ok(got);
             }
         }
-        if Instant::now() >= deadline {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
             let topics: Vec<String> = subs.iter().map(|s| s.topic().to_string()).collect();
             return Err(TransportError::Timeout {
                 topic: topics.join(" | "),
                 timeout,
             });
+        }
+        if let Some(got) = take(0, &mut *subs[0], left.min(POLL))? {
+            return Ok(got);
         }
     }
 }
