@@ -130,6 +130,9 @@ pub struct ForcingPlan {
     pub steps: u64,
     /// Longest wait for any single message.
     pub timeout: Duration,
+    /// A recorder subscribes to the run: wait for it on every stream before the first message,
+    /// and stay until it has left.
+    pub recorded: bool,
 }
 
 /// Summary of a completed forcing run.
@@ -293,6 +296,15 @@ pub fn run_forcing_process(
     {
         wait_until_gone(t, &ComponentName::ice(), ABORT_LINGER);
     }
+    if plan.recorded {
+        // The recorder takes this process's last messages before it leaves.
+        let bound = if result.is_ok() {
+            plan.timeout
+        } else {
+            ABORT_LINGER
+        };
+        wait_until_gone(t, &ComponentName::recorder(), bound);
+    }
     result
 }
 
@@ -351,6 +363,10 @@ fn forcing_loop(
     for p in [&mut ports.handshake, &mut ports.data, &mut ports.control] {
         wait_for_subscribers_of(t, &ice, &mut **p, 1, plan.timeout)
             .map_err(|e| DriverError::waiting(e, &me, "the ice's subscribers".into()))?;
+        if plan.recorded {
+            wait_for_subscribers_of(t, &ComponentName::recorder(), &mut **p, 2, plan.timeout)
+                .map_err(DriverError::Transport)?;
+        }
     }
     ports.handshake.publish(&hs)?;
 

@@ -11,6 +11,9 @@ use clap::{Args, Parser, Subcommand};
 use ice_component::app::coupled::{BusChoice, DEFAULT_TIMEOUT_S};
 use ice_component::app::coupled_run::{default_scene, launch, run_ice_role};
 use ice_component::app::forcing_roles::run_role;
+use ice_component::app::inspect::run_inspect;
+use ice_component::app::record::run_recorder;
+use ice_component::app::replay::{ReplayChoice, run_replay};
 use ice_component::app::scene_run::{OutChoice, check_scene, run_scene};
 use ice_component::coupling::peers::Role;
 use interfaces::{Backend, RunId};
@@ -92,6 +95,14 @@ impl Bus {
             listen: self.listen.clone(),
             connect: self.connect.clone(),
             timeout: Duration::from_secs_f64(self.timeout.unwrap_or(DEFAULT_TIMEOUT_S)),
+            recorded: false,
+        })
+    }
+
+    fn choice_recorded(&self, recorded: bool) -> Result<BusChoice> {
+        Ok(BusChoice {
+            recorded,
+            ..self.choice()?
         })
     }
 
@@ -136,8 +147,60 @@ enum Cmd {
         /// Run only the first N coupling steps of a coupled scene (1 to 1000000).
         #[arg(long, value_parser = parse_steps)]
         steps: Option<u64>,
+        /// Do not record the run (by default every message goes into `run.mcap` beside the
+        /// outputs).
+        #[arg(long)]
+        no_record: bool,
         #[command(flatten)]
         bus: Bus,
+    },
+    /// Record every message of a run into an MCAP file (what `seaice run` starts by default).
+    /// The other roles of the run must be given --recorded.
+    Record {
+        /// The recording to write; it must not exist.
+        #[arg(long)]
+        out: PathBuf,
+        /// The run's scene, stored in the recording so that `seaice replay` can start the ice.
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// The run's --steps, stored in the recording.
+        #[arg(long, value_parser = parse_steps)]
+        steps: Option<u64>,
+        #[command(flatten)]
+        bus: Bus,
+    },
+    /// Replay a recording: the ice of its scene runs again, fed the recorded ocean and
+    /// atmosphere messages, paced by its feedback; the new feedback is compared bit for bit
+    /// with the recorded one.
+    Replay {
+        /// The recording (`run.mcap`).
+        recording: PathBuf,
+        /// Output folder of the new ice (default: a fresh `out/<run folder>-replay-<UTC time>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Replace a previous run's outputs in --out.
+        #[arg(long)]
+        force: bool,
+        /// The scene of the new ice (default: the recorded scene, refused if it changed).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Do not compare the new feedback with the recorded one.
+        #[arg(long)]
+        no_compare: bool,
+        /// Exit with status 1 if the new feedback differs from the recorded one.
+        #[arg(long)]
+        strict: bool,
+        #[command(flatten)]
+        bus: Bus,
+    },
+    /// What a recording holds: channels, message counts, model-time range, gaps and repeated
+    /// steps, size, where it breaks. Exit status 1 if it breaks or has gaps.
+    Inspect {
+        /// The recording.
+        recording: PathBuf,
+        /// Decode every message with the codec and report the first that does not.
+        #[arg(long)]
+        verify: bool,
     },
     /// Validate a scene and print what it models, what forcing it needs and how its time step
     /// compares with the stability limits.
@@ -160,6 +223,10 @@ enum Cmd {
         /// Run only the first N coupling steps of the scene.
         #[arg(long, value_parser = parse_steps)]
         steps: Option<u64>,
+        /// A recorder (`seaice record`) subscribes to this run: wait for it on every stream
+        /// before the first message, and stay until it has left.
+        #[arg(long)]
+        recorded: bool,
         #[command(flatten)]
         bus: Bus,
     },
@@ -172,6 +239,10 @@ enum Cmd {
         /// Run only the first N coupling steps of the scene.
         #[arg(long, value_parser = parse_steps)]
         steps: Option<u64>,
+        /// A recorder (`seaice record`) subscribes to this run: wait for it on every stream
+        /// before the first message, and stay until it has left.
+        #[arg(long)]
+        recorded: bool,
         #[command(flatten)]
         bus: Bus,
     },
@@ -184,6 +255,10 @@ enum Cmd {
         /// Run only the first N coupling steps of the scene.
         #[arg(long, value_parser = parse_steps)]
         steps: Option<u64>,
+        /// A recorder (`seaice record`) subscribes to this run: wait for it on every stream
+        /// before the first message, and stay until it has left.
+        #[arg(long)]
+        recorded: bool,
         #[command(flatten)]
         bus: Bus,
     },
@@ -208,6 +283,7 @@ fn main() -> Result<()> {
             out,
             force,
             steps,
+            no_record,
             bus,
         } => {
             let out = OutChoice { dir: out, force };
@@ -221,6 +297,9 @@ fn main() -> Result<()> {
                 if steps.is_some() {
                     given.push("--steps");
                 }
+                if no_record {
+                    given.push("--no-record");
+                }
                 if !given.is_empty() {
                     bail!(
                         "{} appl{} to coupled runs; {} ({kind} scene) runs without a bus (remove {})",
@@ -233,24 +312,69 @@ fn main() -> Result<()> {
                 return run_scene(&scene, &out);
             }
             let path = scene.unwrap_or_else(default_scene);
-            launch(&path, &bus.choice()?, &out, steps)
+            launch(&path, &bus.choice()?, &out, steps, !no_record)
+        }
+        Cmd::Record {
+            out,
+            scene,
+            steps,
+            bus,
+        } => run_recorder(&out, scene.as_deref(), steps, &bus.choice()?),
+        Cmd::Replay {
+            recording,
+            out,
+            force,
+            scene,
+            no_compare,
+            strict,
+            bus,
+        } => {
+            let mut choice = bus.choice()?;
+            if bus.run_id.is_none() {
+                choice.run = RunId::new(format!("replay-{}", std::process::id()))?;
+            }
+            run_replay(
+                &ReplayChoice {
+                    file: recording,
+                    scene,
+                    compare: !no_compare,
+                    strict,
+                },
+                &choice,
+                &OutChoice { dir: out, force },
+            )
         }
         Cmd::Check { scene } => check_scene(&scene),
+        Cmd::Inspect { recording, verify } => run_inspect(&recording, verify),
         Cmd::Ice {
             scene,
             out,
             force,
             steps,
+            recorded,
             bus,
         } => run_ice_role(
             &scene,
-            &bus.choice()?,
+            &bus.choice_recorded(recorded)?,
             &OutChoice { dir: out, force },
             steps,
         ),
-        Cmd::Ocean { scene, steps, bus } => run_role(Role::Ocean, &scene, &bus.choice()?, steps),
-        Cmd::Atmosphere { scene, steps, bus } => {
-            run_role(Role::Atmosphere, &scene, &bus.choice()?, steps)
-        }
+        Cmd::Ocean {
+            scene,
+            steps,
+            recorded,
+            bus,
+        } => run_role(Role::Ocean, &scene, &bus.choice_recorded(recorded)?, steps),
+        Cmd::Atmosphere {
+            scene,
+            steps,
+            recorded,
+            bus,
+        } => run_role(
+            Role::Atmosphere,
+            &scene,
+            &bus.choice_recorded(recorded)?,
+            steps,
+        ),
     }
 }

@@ -176,6 +176,20 @@ impl Body {
         }
     }
 
+    /// What the body is, in words: `handshake`, `ocean-to-ice fields`, ..., `Finish`, `Abort`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Body::Handshake(_) => "handshake",
+            Body::OceanToIce(_) => "ocean-to-ice fields",
+            Body::AtmosphereToIce(_) => "atmosphere-to-ice fields",
+            Body::IceToOcean(_) => "ice-to-ocean fields",
+            Body::IceToAtmosphere(_) => "ice-to-atmosphere fields",
+            Body::Control(Control::StepDone) => "StepDone",
+            Body::Control(Control::Finish) => "Finish",
+            Body::Control(Control::Abort { .. }) => "Abort",
+        }
+    }
+
     /// The field set and its direction, for field bodies.
     pub fn field_set(&self) -> Option<(Direction, &FieldSet)> {
         match self {

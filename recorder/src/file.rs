@@ -104,7 +104,22 @@ fn write_error(path: &Path) -> impl Fn(mcap::McapError) -> RecordError + '_ {
 impl RecordingWriter {
     /// Creates (or truncates) `path` and writes the MCAP header and the schema.
     pub fn create(path: &Path) -> Result<Self, RecordError> {
-        let file = File::create(path).map_err(|source| RecordError::Io {
+        Self::create_with(path, false)
+    }
+
+    /// Creates `path`, which must not exist yet (a recording is never overwritten), and writes
+    /// the MCAP header and the schema.
+    pub fn create_new(path: &Path) -> Result<Self, RecordError> {
+        Self::create_with(path, true)
+    }
+
+    fn create_with(path: &Path, new: bool) -> Result<Self, RecordError> {
+        let file = if new {
+            File::create_new(path)
+        } else {
+            File::create(path)
+        };
+        let file = file.map_err(|source| RecordError::Io {
             path: path.to_owned(),
             source,
         })?;
@@ -176,6 +191,27 @@ impl RecordingWriter {
         }
     }
 
+    /// Writes a metadata record `name` (key/value text, outside any chunk, so a reader finds it
+    /// even in a cut file). Closes the open chunk first.
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        values: &BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
+        let err = write_error(&self.path);
+        let Some(w) = self.writer.as_mut() else {
+            return Err(RecordError::Write {
+                path: self.path.clone(),
+                message: "the recording is finished".into(),
+            });
+        };
+        w.write_metadata(&mcap::records::Metadata {
+            name: name.to_owned(),
+            metadata: values.clone(),
+        })
+        .map_err(err)
+    }
+
     /// Messages written so far.
     pub fn messages(&self) -> u64 {
         self.messages
@@ -208,18 +244,177 @@ pub struct Recorded {
     pub data: Vec<u8>,
 }
 
-/// The complete messages of a recording, in file order, and where the file breaks if it does.
+/// Where and why a recording breaks.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Break {
+    /// Byte offset of the first record that is cut or corrupt (every record before it is
+    /// whole).
+    pub offset: u64,
+    /// What is wrong there.
+    pub reason: String,
+}
+
+/// The complete messages of a recording, in file order, its metadata, and where the file
+/// breaks if it does.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Recording {
     /// Every complete message.
     pub messages: Vec<Recorded>,
+    /// Metadata records (name, key/values) before the break, in file order.
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
     /// Why reading stopped before the end of a well-formed file (truncated, corrupt).
-    pub broken: Option<String>,
+    pub broken: Option<Break>,
+    /// Size of the file, bytes.
+    pub bytes: u64,
+}
+
+impl Recording {
+    /// The values of the first metadata record called `name`.
+    pub fn metadata(&self, name: &str) -> Option<&BTreeMap<String, String>> {
+        self.metadata
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v)
+    }
+}
+
+/// MCAP opcodes this reader names.
+fn op_name(op: u8) -> &'static str {
+    match op {
+        0x01 => "header",
+        0x02 => "footer",
+        0x03 => "schema",
+        0x04 => "channel",
+        0x05 => "message",
+        0x06 => "chunk",
+        0x07 => "message index",
+        0x08 => "chunk index",
+        0x09 => "attachment",
+        0x0A => "attachment index",
+        0x0B => "statistics",
+        0x0C => "metadata",
+        0x0D => "metadata index",
+        0x0E => "summary offset",
+        0x0F => "data end",
+        _ => "unknown",
+    }
+}
+
+fn le_u64(b: &[u8], at: usize) -> Option<u64> {
+    Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
+}
+
+fn le_u32(b: &[u8], at: usize) -> Option<u32> {
+    Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?))
+}
+
+/// Checks a chunk record's body: its layout and, when it carries one, the CRC of its records.
+fn check_chunk(body: &[u8]) -> Result<(), String> {
+    // message_start_time, message_end_time, uncompressed_size (u64), uncompressed_crc (u32),
+    // compression (u32 length + text), records (u64 length + bytes).
+    let short = || "its fields are cut short".to_owned();
+    let size = le_u64(body, 16).ok_or_else(short)?;
+    let crc = le_u32(body, 24).ok_or_else(short)?;
+    let clen = le_u32(body, 28).ok_or_else(short)? as usize;
+    let compression = body.get(32..32 + clen).ok_or_else(short)?;
+    let at = 32 + clen;
+    let rlen = le_u64(body, at).ok_or_else(short)? as usize;
+    let records = body
+        .get(at + 8..)
+        .filter(|r| r.len() == rlen)
+        .ok_or_else(|| {
+            format!(
+                "its records field says {rlen} bytes, the record holds {}",
+                body.len().saturating_sub(at + 8)
+            )
+        })?;
+    if !compression.is_empty() {
+        return Ok(()); // checked by the decompressing reader
+    }
+    if records.len() as u64 != size {
+        return Err(format!(
+            "it says {size} uncompressed bytes and holds {}",
+            records.len()
+        ));
+    }
+    if crc != 0 && crc32fast::hash(records) != crc {
+        return Err("the CRC of its records does not match (corrupt bytes)".into());
+    }
+    Ok(())
+}
+
+/// Walks the top-level records of an MCAP file: the offset where every record before is whole,
+/// and the break there if any.
+fn scan(bytes: &[u8]) -> (usize, Option<Break>) {
+    let n = bytes.len();
+    let brk = |offset: usize, reason: String| {
+        (
+            offset,
+            Some(Break {
+                offset: offset as u64,
+                reason,
+            }),
+        )
+    };
+    let mut pos = mcap::MAGIC.len();
+    loop {
+        if pos == n {
+            return brk(
+                pos,
+                "the file ends without its footer (cut or still being written)".into(),
+            );
+        }
+        if n - pos < 9 {
+            return brk(
+                pos,
+                format!(
+                    "the file ends inside a record's opcode and length ({} bytes left)",
+                    n - pos
+                ),
+            );
+        }
+        let op = bytes[pos];
+        let len = le_u64(bytes, pos + 1).unwrap_or(u64::MAX);
+        let end = (pos as u64 + 9).checked_add(len).filter(|&e| e <= n as u64);
+        let Some(end) = end else {
+            return brk(
+                pos,
+                format!(
+                    "a {} record of {len} bytes starts here but the file ends {} bytes later (cut)",
+                    op_name(op),
+                    n - pos - 9
+                ),
+            );
+        };
+        let end = end as usize;
+        if op_name(op) == "unknown" && op < 0x80 {
+            return brk(
+                pos,
+                format!("opcode {op:#04x} is not an MCAP record (corrupt bytes)"),
+            );
+        }
+        if op == 0x06
+            && let Err(why) = check_chunk(&bytes[pos + 9..end])
+        {
+            return brk(pos, format!("the chunk here is corrupt: {why}"));
+        }
+        pos = end;
+        if op == 0x02 {
+            return if bytes[pos..] == mcap::MAGIC[..] {
+                (n, None)
+            } else {
+                brk(
+                    pos,
+                    "the footer is not followed by the closing magic bytes".into(),
+                )
+            };
+        }
+    }
 }
 
 /// Reads every complete message of an MCAP file's bytes (`path` names it in errors). A file
-/// that breaks part-way (cut, corrupt) gives the messages before the break and the reason; a
-/// file that does not start as MCAP is an error.
+/// that breaks part-way (cut, corrupt) gives the messages before the break and where and why
+/// it breaks; a file that does not start as MCAP is an error.
 pub fn read_recording(bytes: &[u8], path: &Path) -> Result<Recording, RecordError> {
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(RecordError::NotMcap {
@@ -227,11 +422,30 @@ pub fn read_recording(bytes: &[u8], path: &Path) -> Result<Recording, RecordErro
             message: "it does not start with the MCAP magic bytes".into(),
         });
     }
-    let stream = mcap::MessageStream::new(bytes).map_err(|e| RecordError::NotMcap {
-        path: path.to_owned(),
-        message: e.to_string(),
-    })?;
-    let mut out = Recording::default();
+    let (good, mut broken) = scan(bytes);
+    let whole = &bytes[..good];
+    let mut out = Recording {
+        bytes: bytes.len() as u64,
+        ..Recording::default()
+    };
+    if let Ok(records) = mcap::read::LinearReader::new_with_options(
+        whole,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    ) {
+        for r in records {
+            match r {
+                Ok(mcap::records::Record::Metadata(m)) => out.metadata.push((m.name, m.metadata)),
+                Ok(_) => {}
+                Err(_) => break,
+            }
+        }
+    }
+    let stream =
+        mcap::MessageStream::new_with_options(whole, mcap::read::Options::IgnoreEndMagic.into())
+            .map_err(|e| RecordError::NotMcap {
+                path: path.to_owned(),
+                message: e.to_string(),
+            })?;
     for m in stream {
         match m {
             Ok(m) => out.messages.push(Recorded {
@@ -242,22 +456,19 @@ pub fn read_recording(bytes: &[u8], path: &Path) -> Result<Recording, RecordErro
                 data: m.data.into_owned(),
             }),
             Err(e) => {
-                let after = out.messages.last().map_or_else(
-                    || "before the first message".to_owned(),
-                    |l| {
-                        format!(
-                            "after message {} of {} ({} messages read)",
-                            l.sequence,
-                            l.topic,
-                            out.messages.len()
-                        )
-                    },
-                );
-                out.broken = Some(format!("{}: the file breaks {after}: {e}", path.display()));
+                // The walk found the records before `good` whole; an error inside them (or
+                // the missing end of a cut file, already reported) stops here.
+                if broken.is_none() {
+                    broken = Some(Break {
+                        offset: good as u64,
+                        reason: e.to_string(),
+                    });
+                }
                 break;
             }
         }
     }
+    out.broken = broken;
     Ok(out)
 }
 
@@ -349,20 +560,52 @@ mod tests {
         let r = read_recording(&bytes, &p).unwrap();
         assert_eq!(r.messages.len(), 3);
         let why = r.broken.expect("a cut file is reported");
+        assert_eq!(why.offset as usize, flushed[2], "{why:?}");
         assert!(
-            why.contains("after message 2 of seaice/r/ocean/to-ice"),
-            "{why}"
+            why.reason.contains("chunk") && why.reason.contains("cut"),
+            "{why:?}"
         );
         // Cut in the middle of the third chunk: the two before it remain.
         let r = read_recording(&bytes[..(flushed[1] + flushed[2]) / 2], &p).unwrap();
         assert_eq!(r.messages.len(), 2, "{:?}", r.broken);
-        assert!(r.broken.is_some());
+        assert_eq!(r.broken.map(|b| b.offset as usize), Some(flushed[1]));
         // Not MCAP at all.
         assert!(matches!(
             read_recording(b"not an mcap file", &p),
             Err(RecordError::NotMcap { .. })
         ));
         let _ = std::fs::remove_file(&p);
+    }
+
+    #[test]
+    fn a_flipped_byte_in_a_chunk_is_named_with_its_offset() {
+        let p = tmp("flip.mcap");
+        let mut w = RecordingWriter::create(&p).unwrap();
+        let mut ends = Vec::new();
+        for k in 0..3u32 {
+            w.write("seaice/r/ocean/to-ice", 1e9 + f64::from(k), 0, &[7u8; 256])
+                .unwrap();
+            w.flush().unwrap();
+            ends.push(std::fs::metadata(&p).unwrap().len() as usize);
+        }
+        let mut meta = BTreeMap::new();
+        meta.insert("scene".to_owned(), "x.toml".to_owned());
+        w.write_metadata("seaice.run", &meta).unwrap();
+        w.finish().unwrap();
+        let good = std::fs::read(&p).unwrap();
+        let r = read_recording(&good, &p).unwrap();
+        assert_eq!((r.messages.len(), r.broken.clone()), (3, None));
+        assert_eq!(r.metadata("seaice.run"), Some(&meta));
+        // A byte of the second message's payload flipped: the second chunk (starting where
+        // the first one ended) is named; the first message is kept.
+        let mut bad = good.clone();
+        let at = (ends[0] + ends[1]) / 2;
+        bad[at] ^= 0x40;
+        let r = read_recording(&bad, &p).unwrap();
+        let b = r.broken.expect("the flip is found");
+        assert_eq!(r.messages.len(), 1, "{b:?}");
+        assert_eq!(b.offset as usize, ends[0], "{b:?}");
+        assert!(b.reason.contains("CRC"), "{b:?}");
     }
 
     #[test]

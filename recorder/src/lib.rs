@@ -1,11 +1,14 @@
 //! # recorder — records every coupling exchange and replays it
 //!
-//! The recorder is a passive subscriber of every stream of a run. This crate so far holds what
-//! it subscribes to ([`recorded_topics`]) and the recording file ([`file`]: MCAP, one channel
-//! per topic, the wire bytes as they crossed the bus); the recorder process, inspection and
-//! replay as the forcing of a new run come next (issue 11).
+//! The recorder is a passive subscriber of every stream of a run ([`recorded_topics`]); it
+//! writes the recording file ([`file`]: MCAP, one channel per topic, the wire bytes as they
+//! crossed the bus) with [`record::record`]. [`replay`] reads a recording back: the forcing
+//! it plays in place of the ocean and the atmosphere, the feedback it compares.
 
 pub mod file;
+pub mod inspect;
+pub mod record;
+pub mod replay;
 
 use interfaces::{ComponentName, RunId, Stream, Topic};
 

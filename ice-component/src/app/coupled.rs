@@ -23,6 +23,8 @@ pub struct BusChoice {
     pub connect: Vec<String>,
     /// Longest wait for any message.
     pub timeout: Duration,
+    /// A recorder subscribes to the run (`--recorded`): wait for it and stay until it leaves.
+    pub recorded: bool,
 }
 
 impl BusChoice {

@@ -62,6 +62,11 @@ fn fresh_out(scene: &Path) -> PathBuf {
     let stem = scene
         .file_stem()
         .map_or_else(|| "run".to_owned(), |s| s.to_string_lossy().into_owned());
+    fresh_out_named(&stem)
+}
+
+/// A fresh output folder `out/<stem>-<UTC wall time>`.
+pub fn fresh_out_named(stem: &str) -> PathBuf {
     let now = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0.0, |d| d.as_secs_f64());
@@ -72,20 +77,32 @@ fn fresh_out(scene: &Path) -> PathBuf {
     PathBuf::from("out").join(format!("{stem}-{stamp}"))
 }
 
-fn free_port() -> Result<u16> {
+/// A free loopback TCP port (for a zenoh hub).
+pub fn free_port() -> Result<u16> {
     Ok(std::net::TcpListener::bind("127.0.0.1:0")?
         .local_addr()?
         .port())
 }
 
 /// `seaice run [SCENE]` for a coupled scene (or the default): every role it needs as its own
-/// process (or thread, in-process), supervised.
-pub fn launch(path: &Path, bus: &BusChoice, out: &OutChoice, steps: Option<u64>) -> Result<()> {
+/// process (or thread, in-process), supervised; with `record`, also the recorder, which writes
+/// every message of the run into `run.mcap` beside the outputs.
+pub fn launch(
+    path: &Path,
+    bus: &BusChoice,
+    out: &OutChoice,
+    steps: Option<u64>,
+    record: bool,
+) -> Result<()> {
     let scene = load(path, steps)?;
+    let bus = &BusChoice {
+        recorded: record,
+        ..bus.clone()
+    };
     let peers = needs(&scene.settings);
     let out_dir = out.dir.clone().unwrap_or_else(|| fresh_out(path));
     eprintln!(
-        "seaice run: {} — run id {}, transport {}, {} coupling steps of {} s, roles: ice{}; outputs in {}",
+        "seaice run: {} — run id {}, transport {}, {} coupling steps of {} s, roles: ice{}{}; outputs in {}",
         scene.name,
         bus.run,
         bus.transport.as_str(),
@@ -95,12 +112,15 @@ pub fn launch(path: &Path, bus: &BusChoice, out: &OutChoice, steps: Option<u64>)
             .iter()
             .map(|p| format!(", {}", p.role.subcommand()))
             .collect::<String>(),
+        if record { ", recorder" } else { "" },
         out_dir.display()
     );
     let scene_arg = std::fs::canonicalize(path)
         .with_context(|| format!("locating the scene {}", path.display()))?;
+    let recording = out_dir.join(super::outdir::RECORDING);
     if bus.transport == Backend::InProcess {
-        return launch_threads(&scene_arg, bus, &out_dir, out.force, steps, &peers);
+        let r = launch_threads(&scene_arg, bus, &out_dir, out.force, steps, &peers);
+        return list_recording(record, &out_dir, &recording, r);
     }
     let exe = std::env::current_exe().context("locating the seaice executable")?;
     let common = |role: &str| -> Vec<OsString> {
@@ -121,8 +141,13 @@ pub fn launch(path: &Path, bus: &BusChoice, out: &OutChoice, steps: Option<u64>)
         if let Some(n) = steps {
             v.extend(["--steps".into(), n.to_string().into()]);
         }
+        if record && role != "record" {
+            v.push("--recorded".into());
+        }
         v
     };
+    let mut recorder_args = common("record");
+    recorder_args.extend([OsString::from("--out"), recording.clone().into_os_string()]);
     let mut ice_args = common("ice");
     ice_args.extend([OsString::from("--out"), out_dir.clone().into_os_string()]);
     if out.force {
@@ -139,12 +164,22 @@ pub fn launch(path: &Path, bus: &BusChoice, out: &OutChoice, steps: Option<u64>)
             None => format!("tcp/127.0.0.1:{}", free_port()?),
         };
         ice_args.extend(["--listen".into(), OsString::from(&hub)]);
-        for (_, a) in &mut peer_args {
+        for a in peer_args
+            .iter_mut()
+            .map(|(_, a)| a)
+            .chain(std::iter::once(&mut recorder_args))
+        {
             a.extend(["--connect".into(), OsString::from(&hub)]);
         }
     }
     let t0 = Instant::now();
-    let mut procs = vec![Supervised::spawn("ice", &exe, &ice_args)?];
+    let mut procs = Vec::new();
+    if record {
+        let mut r = Supervised::spawn("recorder", &exe, &recorder_args)?;
+        r.critical = false;
+        procs.push(r);
+    }
+    procs.push(Supervised::spawn("ice", &exe, &ice_args)?);
     for (role, args) in &peer_args {
         procs.push(Supervised::spawn(role.subcommand(), &exe, args)?);
     }
@@ -160,12 +195,33 @@ pub fn launch(path: &Path, bus: &BusChoice, out: &OutChoice, steps: Option<u64>)
         + bus
             .timeout
             .saturating_mul(scene.steps().min(u32::MAX as u64) as u32);
-    watch(&mut procs, limit)?;
-    eprintln!(
-        "seaice run: finished in {:.2} s",
-        t0.elapsed().as_secs_f64()
-    );
-    Ok(())
+    let watched = watch(&mut procs, limit);
+    if watched.is_ok() {
+        eprintln!(
+            "seaice run: finished in {:.2} s",
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    list_recording(record, &out_dir, &recording, watched)
+}
+
+/// After the run: lists the recording (if one was written) in the output folder's manifest and
+/// says where it is; returns the run's result.
+fn list_recording(record: bool, out_dir: &Path, recording: &Path, run: Result<()>) -> Result<()> {
+    if record && recording.exists() {
+        let listed = super::outdir::list_in_manifest(out_dir, super::outdir::RECORDING);
+        let size = std::fs::metadata(recording).map_or(0, |m| m.len());
+        eprintln!(
+            "seaice run: the recording is {} ({:.1} MB); replay it with `seaice replay {}`",
+            recording.display(),
+            size as f64 / 1e6,
+            recording.display()
+        );
+        if let Err(e) = listed {
+            eprintln!("seaice run: could not list the recording in the manifest: {e}");
+        }
+    }
+    run
 }
 
 /// The roles as threads of this process on the in-process bus.
@@ -179,6 +235,21 @@ fn launch_threads(
 ) -> Result<()> {
     interfaces::signals::install();
     let t0 = Instant::now();
+    let recorder = if bus.recorded {
+        let (scene, bus, file) = (
+            scene.to_path_buf(),
+            bus.clone(),
+            out.join(super::outdir::RECORDING),
+        );
+        Some(
+            std::thread::Builder::new()
+                .name("recorder".into())
+                .spawn(move || super::record::run_recorder(&file, Some(&scene), steps, &bus))
+                .context("starting the recorder thread")?,
+        )
+    } else {
+        None
+    };
     let handles: Vec<_> = peers
         .iter()
         .map(|p| {
@@ -210,6 +281,17 @@ fn launch_threads(
                     "the {} thread panicked",
                     p.role.subcommand()
                 ));
+            }
+        }
+    }
+    if let Some(h) = recorder {
+        match h.join() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => {
+                first_err.get_or_insert(e.context("the recorder"));
+            }
+            Err(_) => {
+                first_err.get_or_insert(anyhow::anyhow!("the recorder thread panicked"));
             }
         }
     }
@@ -341,6 +423,14 @@ impl Observer for Outputs<'_> {
 fn write_outputs(out: &RunOutput, o: &Outputs<'_>, model: &IceModel) -> Result<Vec<PathBuf>> {
     let scene = o.scene;
     let mut staged = Vec::new();
+    if o.snaps.is_empty() {
+        // Stopped before its first step (a handshake refused): nothing computed to write but
+        // the budget and the manifest with the reason.
+        let budget = out.staged("budget.json");
+        std::fs::write(&budget, budget_json(o, model) + "\n")
+            .with_context(|| format!("writing {}", budget.display()))?;
+        return Ok(vec![budget]);
+    }
     let nc = out.staged("ice.nc");
     write_grids(&nc, scene, &o.snaps)?;
     staged.push(nc);
@@ -589,7 +679,14 @@ pub fn run_ice_role(
         new_particles: 0,
         particles: 0,
     };
-    let result = run_coupled_ice(t.as_mut(), &scene, &mut model, &mut obs, bus.timeout);
+    let result = run_coupled_ice(
+        t.as_mut(),
+        &scene,
+        &mut model,
+        &mut obs,
+        bus.timeout,
+        bus.recorded,
+    );
     obs.bar.finish_and_clear();
     if let Err(e) = &result {
         // Said at once (the outputs are written next), so a supervisor or a test sees it.

@@ -127,6 +127,7 @@ pub fn run_role(role: Role, path: &Path, bus: &BusChoice, steps: Option<u64>) ->
         interval_s: scene.coupling_interval_s,
         steps: scene.steps(),
         timeout: bus.timeout,
+        recorded: bus.recorded,
     };
     let mut t = bus.open(role.component())?;
     let summary: ForcingSummary = match role {

@@ -19,6 +19,35 @@ use serde::Serialize;
 pub const MANIFEST: &str = "manifest.json";
 /// Name of the staging folder inside the output folder.
 pub const STAGING: &str = ".partial";
+/// Name of the run's recording beside its outputs (written by the recorder, listed in the
+/// manifest by the launcher when the recorder has finished).
+pub const RECORDING: &str = recorder::record::RECORDING_FILE;
+
+/// Lists `name` (a file in `dir` written by another process, e.g. the recorder) in the
+/// manifest of `dir` with its size now. Does nothing if `dir` has no seaice manifest.
+pub fn list_in_manifest(dir: &Path, name: &str) -> Result<(), OutputError> {
+    let m = dir.join(MANIFEST);
+    let Some(mut manifest) = std::fs::read_to_string(&m)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Manifest>(&t).ok())
+        .filter(|m| m.tool == "seaice")
+    else {
+        return Ok(());
+    };
+    let p = dir.join(name);
+    let bytes = std::fs::metadata(&p)
+        .map_err(io(&p, "reading the size of"))?
+        .len();
+    manifest.outputs.retain(|o| o.file != name);
+    manifest.outputs.push(OutputFile {
+        file: name.to_owned(),
+        bytes,
+    });
+    let text = serde_json::to_string_pretty(&manifest).unwrap_or_default();
+    let tmp = dir.join(format!(".{MANIFEST}.tmp"));
+    std::fs::write(&tmp, text + "\n").map_err(io(&tmp, "writing"))?;
+    std::fs::rename(&tmp, &m).map_err(io(&m, "moving into place"))
+}
 
 /// Why the output folder cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -222,7 +251,10 @@ impl RunOutput {
                     .iter()
                     .filter(|n| {
                         let ours = previous.is_some()
-                            && (*n == MANIFEST || *n == STAGING || **n == tmp_manifest);
+                            && (*n == MANIFEST
+                                || *n == STAGING
+                                || **n == tmp_manifest
+                                || *n == RECORDING);
                         !ours && !listed.contains(n)
                     })
                     .cloned()
@@ -243,6 +275,11 @@ impl RunOutput {
                 for n in &listed {
                     let p = dir.join(n);
                     std::fs::remove_file(&p).map_err(io(&p, "removing"))?;
+                }
+                // A previous run's recording, listed or not (a killed launcher never lists it).
+                let rec = dir.join(RECORDING);
+                if previous.is_some() && rec.exists() {
+                    std::fs::remove_file(&rec).map_err(io(&rec, "removing"))?;
                 }
             }
         }

@@ -24,6 +24,11 @@ pub const GRACE: Duration = Duration::from_secs(10);
 pub struct Supervised {
     /// Role name (ocean, atmosphere, ice, recorder).
     pub name: &'static str,
+    /// Whether its failure stops the run (true, the default). The recorder is not: if it dies,
+    /// the run goes on unrecorded from there, and the supervisor says so.
+    pub critical: bool,
+    /// A non-critical child's failure, once reported.
+    reported: bool,
     child: Child,
     status: Option<ExitStatus>,
 }
@@ -53,6 +58,8 @@ impl Supervised {
             .with_context(|| format!("starting the {name} process"))?;
         Ok(Self {
             name,
+            critical: true,
+            reported: false,
             child,
             status: None,
         })
@@ -123,6 +130,15 @@ pub fn watch(procs: &mut [Supervised], limit: Duration) -> Result<()> {
             match procs[k].poll()? {
                 None => running += 1,
                 Some(status) if status.success() => {}
+                Some(status) if !procs[k].critical => {
+                    if !procs[k].reported {
+                        procs[k].reported = true;
+                        eprintln!(
+                            "seaice run: warning: the {} process failed ({status}); the run goes on without it",
+                            procs[k].name
+                        );
+                    }
+                }
                 Some(status) => {
                     let name = procs[k].name;
                     stop_all(procs);

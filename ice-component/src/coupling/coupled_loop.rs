@@ -12,6 +12,10 @@
 //! 3. after the last step each peer sends `Finish`; the ice answers with its own and waits for
 //!    them to leave.
 //!
+//! In a recorded run (`recorded`), every publisher also waits for the recorder's subscription
+//! before its first message, and the ice stays until the recorder has left (see
+//! `recorder::record`).
+//!
 //! Any error is sent to the peers as `Abort { reason }` first (unless the peer that failed
 //! aborted itself or is gone). Nothing here writes files: an [`Observer`] is told about every
 //! interval and decides what to write.
@@ -247,6 +251,7 @@ pub fn run_coupled_ice(
     model: &mut IceModel,
     observer: &mut dyn Observer,
     timeout: Duration,
+    recorded: bool,
 ) -> Result<CoupledSummary, CoupledError> {
     let run = t.run().clone();
     let ice = t.component().clone();
@@ -274,7 +279,7 @@ pub fn run_coupled_ice(
     };
     let mut at = (0u64, scene.start_s);
     let result = coupled_loop(
-        t, scene, model, observer, timeout, &mut peers, &mut pubs, &mut at,
+        t, scene, model, observer, timeout, recorded, &mut peers, &mut pubs, &mut at,
     );
     if let Err(e) = &result
         && publish_abort(&mut *pubs.control, at.0, at.1, &e.to_string())
@@ -284,6 +289,15 @@ pub fn run_coupled_ice(
                 wait_until_gone(t, &p.name, ABORT_LINGER);
             }
         }
+    }
+    if recorded {
+        // The recorder takes the last messages (a Finish, an Abort) before the ice leaves.
+        let bound = if result.is_ok() {
+            timeout
+        } else {
+            ABORT_LINGER
+        };
+        wait_until_gone(t, &ComponentName::recorder(), bound);
     }
     result
 }
@@ -374,6 +388,7 @@ fn coupled_loop(
     model: &mut IceModel,
     observer: &mut dyn Observer,
     timeout: Duration,
+    recorded: bool,
     peers: &mut [Peer],
     pubs: &mut IcePublishers,
     at: &mut (u64, f64),
@@ -421,6 +436,23 @@ fn coupled_loop(
     // Every peer subscribes to the handshake and the control stream.
     for p in [&mut pubs.handshake, &mut pubs.control] {
         p.wait_for_subscribers(peers.len(), timeout)?;
+    }
+    if recorded {
+        // And the recorder to every stream.
+        let recorder = ComponentName::recorder();
+        let n = peers.len() + 1;
+        for (p, n) in [(&mut pubs.handshake, n), (&mut pubs.control, n)] {
+            wait_for_subscribers_of(t, &recorder, &mut **p, n, timeout)
+                .map_err(|e| CoupledError::waiting(e, &recorder, "its subscribers".into()))?;
+        }
+        for peer in peers.iter() {
+            let p = match peer.need.role {
+                Role::Ocean => &mut pubs.to_ocean,
+                Role::Atmosphere => &mut pubs.to_atmosphere,
+            };
+            wait_for_subscribers_of(t, &recorder, &mut **p, 2, timeout)
+                .map_err(|e| CoupledError::waiting(e, &recorder, "its subscribers".into()))?;
+        }
     }
     let steps = scene.steps();
     pubs.handshake.publish(&Message::new(

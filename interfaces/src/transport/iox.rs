@@ -429,6 +429,12 @@ impl Transport for IoxTransport {
 
     fn publisher(&mut self, topic: &Topic) -> Result<Box<dyn Publisher>, TransportError> {
         let service = self.pubsub(topic)?;
+        // A second handle on the service, for the handler: a subscriber whose process died
+        // (a killed recorder, say) never takes its samples; the handler finds it among the
+        // service's subscribers, sees its node dead, removes the node's stale resources and
+        // skips it, instead of blocking the run until the send timeout.
+        let watch = self.pubsub(topic)?;
+        let config = self.node.config().clone();
         let timeout = self.send_timeout;
         let publisher = service
             .publisher_builder()
@@ -438,6 +444,14 @@ impl Transport for IoxTransport {
             .set_backpressure_handler(move |info: &iceoryx2::port::BackpressureInfo| {
                 if info.elapsed_time > timeout {
                     BackpressureAction::DiscardDataAndFail
+                } else if info.retries > 0
+                    && info.retries.is_multiple_of(DEAD_CHECK_RETRIES)
+                    && subscriber_is_dead(&watch, &config, info.receiver_port_id)
+                {
+                    tracing::warn!(
+                        "a subscriber of this service belongs to a dead process: skipped, its resources removed"
+                    );
+                    BackpressureAction::DiscardData
                 } else {
                     if info.retries > 1000 {
                         std::thread::sleep(Duration::from_micros(50));
@@ -509,6 +523,45 @@ impl Transport for IoxTransport {
             PeerState::Unknown
         })
     }
+}
+
+/// Retries of a blocked send between two checks that the full subscriber is alive (the
+/// handler sleeps 50 µs per retry after the first 1000: about every 100 ms).
+const DEAD_CHECK_RETRIES: u64 = 2000;
+
+/// Whether the subscriber `port` of `service` belongs to a dead node (whose stale resources
+/// are then removed) or is no longer registered at all.
+fn subscriber_is_dead(
+    service: &PubSubFactory<ipc_threadsafe::Service, [u8], ()>,
+    config: &iceoryx2::config::Config,
+    port: u128,
+) -> bool {
+    let mut node = None;
+    service.dynamic_config().list_subscribers(|d| {
+        if d.subscriber_id.value() == port {
+            node = Some(d.node_id);
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    });
+    let Some(node) = node else {
+        return true;
+    };
+    let mut dead = false;
+    let _ = Node::<ipc_threadsafe::Service>::list(config, |state| {
+        if let NodeState::Dead(v) = state
+            && *v.id() == node
+        {
+            dead = true;
+            if let Err(e) = v.try_remove_stale_resources() {
+                tracing::warn!("cannot remove the stale resources of a dead node: {e:?}");
+            }
+            return CallbackProgression::Stop;
+        }
+        CallbackProgression::Continue
+    });
+    dead
 }
 
 struct IoxPublisher {
