@@ -263,6 +263,7 @@ struct Ports {
     handshake: Box<dyn Publisher>,
     data: Box<dyn Publisher>,
     control: Box<dyn Publisher>,
+    diagnostics: Box<dyn Publisher>,
 }
 
 /// Runs the loop of a forcing process. `provides` names the fields it publishes (its handshake;
@@ -287,6 +288,7 @@ pub fn run_forcing_process(
         handshake: t.publisher(&Topic::new(&run, &me, Stream::Handshake))?,
         data: t.publisher(&Topic::new(&run, &me, Stream::ToIce))?,
         control: t.publisher(&Topic::new(&run, &me, Stream::Control))?,
+        diagnostics: t.publisher(&Topic::new(&run, &me, Stream::Diagnostics))?,
     };
     let mut at = (0, plan.start_time_s);
     let result = forcing_loop(t, &mut ports, plan, provides, land, fields, &mut at);
@@ -368,6 +370,16 @@ fn forcing_loop(
                 .map_err(DriverError::Transport)?;
         }
     }
+    if plan.recorded {
+        wait_for_subscribers_of(
+            t,
+            &ComponentName::recorder(),
+            &mut *ports.diagnostics,
+            1,
+            plan.timeout,
+        )
+        .map_err(DriverError::Transport)?;
+    }
     ports.handshake.publish(&hs)?;
 
     let what = || "the ice's handshake".to_owned();
@@ -406,7 +418,24 @@ fn forcing_loop(
     for step in 0..plan.steps {
         let t_k = schedule.time_of(step);
         *at = (step, t_k);
+        let clock = std::time::Instant::now();
         let set = fields(t_k, previous.as_ref());
+        let wall = clock.elapsed();
+        let means: serde_json::Map<String, serde_json::Value> = set
+            .fields
+            .iter()
+            .map(|f| {
+                let mean = f.data.iter().sum::<f64>() / f.data.len().max(1) as f64;
+                (f.name.clone(), serde_json::json!(mean))
+            })
+            .collect();
+        let diagnostics = serde_json::json!({
+            "component": me.as_str(),
+            "step": step,
+            "model_time_s": t_k,
+            "step_wall_s": wall.as_secs_f64(),
+            "field_means": means,
+        });
         ports.data.publish(&Message::new(
             &run,
             &me,
@@ -414,6 +443,13 @@ fn forcing_loop(
             t_k,
             Body::fields(plan.provides, set),
         ))?;
+        // Best effort: diagnostics never stop the run.
+        if let Err(e) = ports
+            .diagnostics
+            .publish_diagnostics(&diagnostics.to_string())
+        {
+            tracing::warn!("{me}: diagnostics of step {step} not sent: {e}");
+        }
         let what = || format!("the feedback of step {step}");
         let (which, reply) = receive_first_from(
             t,

@@ -201,6 +201,13 @@ enum Cmd {
         /// Decode every message with the codec and report the first that does not.
         #[arg(long)]
         verify: bool,
+        /// Write one stream's fields as CF NetCDF (with --out), e.g. `ocean/to-ice`,
+        /// `atmosphere/to-ice`, `ice/to-ocean`, `ice/to-atmosphere`.
+        #[arg(long, requires = "out")]
+        export: Option<String>,
+        /// The NetCDF file of --export.
+        #[arg(long, requires = "export")]
+        out: Option<PathBuf>,
     },
     /// Validate a scene and print what it models, what forcing it needs and how its time step
     /// compares with the stability limits.
@@ -345,7 +352,12 @@ fn main() -> Result<()> {
             )
         }
         Cmd::Check { scene } => check_scene(&scene),
-        Cmd::Inspect { recording, verify } => run_inspect(&recording, verify),
+        Cmd::Inspect {
+            recording,
+            verify,
+            export,
+            out,
+        } => run_inspect(&recording, verify, export.as_deref().zip(out.as_deref())),
         Cmd::Ice {
             scene,
             out,

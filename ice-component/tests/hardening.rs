@@ -310,8 +310,12 @@ fn long_coupled_run(transport: &str) -> (Proc, Vec<u32>, PathBuf) {
     .unwrap();
     let line = p.wait_line("started ice", T);
     let pids = child_pids(&line);
-    assert_eq!(pids.len(), 3, "ice, ocean and atmosphere: {line}");
-    // Let all three reach the exchange of steps.
+    assert_eq!(
+        pids.len(),
+        4,
+        "ice, ocean, atmosphere and the recorder: {line}"
+    );
+    // Let all four reach the exchange of steps.
     std::thread::sleep(Duration::from_millis(2000));
     assert!(pids.iter().all(|&c| alive(c)), "{pids:?}: {line}");
     (p, pids, out)

@@ -2,7 +2,7 @@
 //!
 //! - `seaice run` records every message of the run into `run.mcap` (listed in the manifest):
 //!   one channel per stream, each message the bytes that crossed the bus, log time = model
-//!   time; `seaice replay` of it gives output files identical byte for byte to the live run's
+//!   time, and a JSON diagnostics channel per component; `seaice replay` of it gives output files identical byte for byte to the live run's
 //!   and says the feedback is identical — over iceoryx2 and zenoh, each replayed on the other;
 //! - a replay against a changed ice (another parameter) reports the first differing step and
 //!   field, and fails with `--strict`; a recorded scene that changed is refused by name;
@@ -141,10 +141,28 @@ fn a_recorded_run_replays_to_the_same_bits_over_iceoryx2_and_zenoh() {
             ("/ocean/control", 1),
             ("/atmosphere/control", 1),
             ("/ice/control", 1),
+            ("/ocean/diagnostics", 3),
+            ("/atmosphere/diagnostics", 3),
+            ("/ice/diagnostics", 3),
         ] {
             assert_eq!(count(stream), n, "{stream}");
         }
-        assert_eq!(rec.messages.len(), 18);
+        assert_eq!(rec.messages.len(), 27);
+        // The ice's diagnostics: its mass at the end of each step, as the budget says at
+        // the end of the last one.
+        let last: serde_json::Value = serde_json::from_slice(
+            &rec.messages
+                .iter()
+                .rfind(|r| r.topic.ends_with("/ice/diagnostics"))
+                .unwrap()
+                .data,
+        )
+        .unwrap();
+        let budget: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(a.join("budget.json")).unwrap()).unwrap();
+        assert_eq!(last["step"], 2);
+        assert_eq!(last["mass_kg"].as_f64(), budget["mass"].as_f64());
+        assert_eq!(last["particles"], budget["particles"]);
         // Log time = model time: the scene starts 2000-01-24T00:40Z, hourly steps.
         let start_ns = 948_674_400u64 * 1_000_000_000;
         let forcing: Vec<u64> = rec
@@ -234,7 +252,7 @@ fn a_killed_recorder_leaves_the_run_going_and_a_file_whose_complete_steps_replay
             "run",
             &s.to_string_lossy(),
             "--steps",
-            "6",
+            "10",
             "--run-id",
             &run,
             "--out",
@@ -242,17 +260,19 @@ fn a_killed_recorder_leaves_the_run_going_and_a_file_whose_complete_steps_replay
         ],
     )
     .unwrap();
-    let started = p.wait_line("started recorder (pid ", T);
+    let started = p.wait_line("recorder (pid ", T);
     let pid: i32 = started
-        .split("started recorder (pid ")
+        .split("recorder (pid ")
         .nth(1)
         .and_then(|r| r.split(')').next())
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("{started}"));
-    // Two steps of ocean forcing and feedback are ≈ 1.1 MB: kill after the second step.
+    // A step of ocean forcing and feedback is ≈ 0.57 MB: kill after the first step, so that
+    // more steps follow than a subscriber's buffer holds (4): the publishers must find the
+    // dead recorder and skip it, or the run fails at its send timeout.
     let file = a.join("run.mcap");
     let deadline = std::time::Instant::now() + T;
-    while std::fs::metadata(&file).map_or(0, |m| m.len()) < 1_200_000 {
+    while std::fs::metadata(&file).map_or(0, |m| m.len()) < 650_000 {
         assert!(
             std::time::Instant::now() < deadline,
             "the recording does not grow"
@@ -284,6 +304,11 @@ fn a_killed_recorder_leaves_the_run_going_and_a_file_whose_complete_steps_replay
         .filter(|m| m.topic.ends_with("/ice/to-atmosphere"))
         .count();
     assert!((1..6).contains(&steps), "{steps} complete steps recorded");
+    assert_eq!(
+        read_var(&a.join("ice.nc"), "time").len(),
+        11,
+        "the live run went on to its end"
+    );
     // inspect names the break; replay plays the complete steps and says where it stops.
     let (ok, text) = seaice(&["inspect", &file.to_string_lossy()]);
     assert!(!ok, "{text}");
@@ -398,8 +423,23 @@ fn an_outside_python_reader_decodes_one_message_per_stream_with_the_documented_l
     topics.sort_unstable();
     topics.dedup();
     assert_eq!(lines.len(), topics.len(), "one line per channel");
-    assert_eq!(lines.len(), 10);
-    for l in &lines {
+    assert_eq!(lines.len(), 13);
+    for l in lines.iter().filter(|l| l["kind"] == "diagnostics") {
+        let topic = l["topic"].as_str().unwrap();
+        assert_eq!(l["schema"], "seaice.Diagnostics");
+        assert_eq!(l["schema_encoding"], "jsonschema");
+        assert_eq!(l["message_encoding"], "json");
+        assert_eq!(l["schema_title"], "seaice diagnostics of one coupling step");
+        let first = rec.messages.iter().find(|m| m.topic == topic).unwrap();
+        let mine: serde_json::Value = serde_json::from_slice(&first.data).unwrap();
+        assert_eq!(l["record"], mine, "{topic}");
+        assert_eq!(l["record"]["step"], 0, "{topic}");
+    }
+    assert_eq!(
+        lines.iter().filter(|l| l["kind"] == "diagnostics").count(),
+        3
+    );
+    for l in lines.iter().filter(|l| l["kind"] != "diagnostics") {
         let topic = l["topic"].as_str().unwrap();
         assert_eq!(l["schema"], "seaice.Message");
         assert_eq!(l["schema_encoding"], "x-seaice-wire-layout");
@@ -408,7 +448,11 @@ fn an_outside_python_reader_decodes_one_message_per_stream_with_the_documented_l
         assert_eq!(l["messages"].as_u64(), Some(mine.len() as u64), "{topic}");
         let t = interfaces::Topic::parse(topic).unwrap();
         let m = interfaces::codec::decode_for(&mine[0].data, &t).unwrap();
-        assert_eq!(l["header"]["producer"], m.header.producer.as_str(), "{topic}");
+        assert_eq!(
+            l["header"]["producer"],
+            m.header.producer.as_str(),
+            "{topic}"
+        );
         assert_eq!(l["header"]["step"].as_u64(), Some(m.header.step), "{topic}");
         assert_eq!(
             l["header"]["model_time_s"].as_f64(),
@@ -432,12 +476,95 @@ fn an_outside_python_reader_decodes_one_message_per_stream_with_the_documented_l
                 assert_eq!(p["unit"], f.unit.as_str());
                 assert_eq!(p["len"].as_u64(), Some(f.data.len() as u64));
                 // JSON carries shortest round-trip decimals: equal to 1 ulp.
-                let close = |a: f64, b: f64| (a - b).abs() <= 2.0 * f64::EPSILON * a.abs().max(b.abs());
-                assert!(close(p["first"].as_f64().unwrap(), f.data[0]), "{topic} {}", f.name);
+                let close =
+                    |a: f64, b: f64| (a - b).abs() <= 2.0 * f64::EPSILON * a.abs().max(b.abs());
+                assert!(
+                    close(p["first"].as_f64().unwrap(), f.data[0]),
+                    "{topic} {}",
+                    f.name
+                );
                 let sum: f64 = f.data.iter().sum();
                 assert!(close(p["sum"].as_f64().unwrap(), sum), "{topic} {}", f.name);
             }
         }
     }
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn one_recorded_stream_exports_as_cf_netcdf() {
+    let base = tmp("rec-export");
+    let s = scene(&base, "scene.toml", &[]);
+    let a = base.join("live");
+    live(&s, "iceoryx2", 2, &a);
+    let file = a.join("run.mcap");
+    let rec = read_recording(&std::fs::read(&file).unwrap(), &file).unwrap();
+    let nc = base.join("ocean.nc");
+    let (ok, text) = seaice(&[
+        "inspect",
+        &file.to_string_lossy(),
+        "--export",
+        "ocean/to-ice",
+        "--out",
+        &nc.to_string_lossy(),
+    ]);
+    assert!(ok, "{text}");
+    assert!(text.contains("2 steps of"), "{text}");
+    // The values are the recorded messages' fields, time by time, row by row.
+    let msgs: Vec<interfaces::Message> = rec
+        .messages
+        .iter()
+        .filter(|m| m.topic.ends_with("/ocean/to-ice"))
+        .map(|m| {
+            interfaces::codec::decode_for(&m.data, &interfaces::Topic::parse(&m.topic).unwrap())
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(msgs.len(), 2);
+    let times = read_var(&nc, "time");
+    assert_eq!(
+        times,
+        msgs.iter()
+            .map(|m| m.header.model_time_s)
+            .collect::<Vec<_>>()
+    );
+    let (_, set) = msgs[1].body.field_set().unwrap();
+    for f in &set.fields {
+        let all = read_var(&nc, &f.name);
+        let n = f.data.len();
+        assert_eq!(all.len(), 2 * n, "{}", f.name);
+        assert!(
+            all[n..]
+                .iter()
+                .zip(&f.data)
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{}",
+            f.name
+        );
+    }
+    let r = netcdf3::FileReader::open(&nc).unwrap();
+    let ds = r.data_set();
+    assert_eq!(
+        ds.get_var_attr_as_string("ssh", "units").as_deref(),
+        Some("m")
+    );
+    assert_eq!(
+        ds.get_var_attr_as_string("time", "units").as_deref(),
+        Some("seconds since 1970-01-01 00:00:00")
+    );
+    // A stream that is not there is named with those that are.
+    let (ok, text) = seaice(&[
+        "inspect",
+        &file.to_string_lossy(),
+        "--export",
+        "ocean/to-nowhere",
+        "--out",
+        &base.join("x.nc").to_string_lossy(),
+    ]);
+    assert!(!ok);
+    assert!(
+        text.contains("no channel ends with") && text.contains("ocean/to-ice"),
+        "{text}"
+    );
     let _ = std::fs::remove_dir_all(&base);
 }

@@ -19,6 +19,7 @@
 pub mod alloc;
 pub mod catalogue;
 pub mod codec;
+pub mod diagnostics;
 pub mod error;
 pub mod grid;
 pub mod message;

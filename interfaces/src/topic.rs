@@ -20,16 +20,21 @@ pub enum Stream {
     ToAtmosphere,
     /// Control messages: step done, finish, abort.
     Control,
+    /// The producer's diagnostics of each step: a JSON object (UTF-8), not a wire-format
+    /// message (see [`crate::diagnostics`]). For monitoring and recordings; nobody needs it to
+    /// couple.
+    Diagnostics,
 }
 
 impl Stream {
     /// Every stream, in a fixed order.
-    pub const ALL: [Stream; 5] = [
+    pub const ALL: [Stream; 6] = [
         Stream::Handshake,
         Stream::ToIce,
         Stream::ToOcean,
         Stream::ToAtmosphere,
         Stream::Control,
+        Stream::Diagnostics,
     ];
 
     /// The topic segment of this stream.
@@ -40,6 +45,7 @@ impl Stream {
             Stream::ToOcean => "to-ocean",
             Stream::ToAtmosphere => "to-atmosphere",
             Stream::Control => "control",
+            Stream::Diagnostics => "diagnostics",
         }
     }
 

@@ -7,7 +7,7 @@ docs/wire-format.md; decoded here by interfaces/python/seaice_wire.py, written f
 
 Each line: topic, schema name and encoding, message encoding, message count, and the first
 message's header, kind and (for field messages) every field's name, unit, length, first value
-and sum. The Rust test `ice-component/tests/recording.rs` compares these with its own decoder.
+and sum; for a diagnostics channel (JSON) the first record itself. The Rust test `ice-component/tests/recording.rs` compares these with its own decoder.
 """
 import json
 import os
@@ -27,6 +27,20 @@ def main(path):
         for schema, channel, message in reader.iter_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             if channel.topic in first:
+                continue
+            if channel.message_encoding == "json":
+                # A diagnostics record: JSON, its schema a JSON Schema.
+                record = json.loads(message.data)
+                assert message.log_time == round(record["model_time_s"] * 1e9), channel.topic
+                first[channel.topic] = {
+                    "topic": channel.topic,
+                    "schema": schema.name,
+                    "schema_encoding": schema.encoding,
+                    "message_encoding": channel.message_encoding,
+                    "kind": "diagnostics",
+                    "record": record,
+                    "schema_title": json.loads(schema.data)["title"],
+                }
                 continue
             msg = seaice_wire.decode(message.data)
             # The log time is the model time, in ns since 1970-01-01 UTC.

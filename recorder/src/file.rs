@@ -27,6 +27,13 @@ pub const SCHEMA_NAME: &str = "seaice.Message";
 pub const SCHEMA_ENCODING: &str = "x-seaice-wire-layout";
 /// Encoding of every message: the wire format, schema version 1.
 pub const MESSAGE_ENCODING: &str = "x-seaice-wire-v1";
+/// Name of the schema of the diagnostics channels.
+pub const DIAGNOSTICS_SCHEMA_NAME: &str = "seaice.Diagnostics";
+/// Encoding of the diagnostics channels' schema and messages (JSON Schema, JSON): what MCAP
+/// tools such as Foxglove Studio plot without a plugin.
+pub const DIAGNOSTICS_SCHEMA_ENCODING: &str = "jsonschema";
+/// Encoding of diagnostics messages.
+pub const DIAGNOSTICS_ENCODING: &str = "json";
 /// The byte layout stored as the schema's data.
 pub const WIRE_LAYOUT: &str = include_str!("../../docs/wire-format.md");
 /// Chunk size at which the writer closes a chunk by itself, bytes.
@@ -88,6 +95,7 @@ pub struct RecordingWriter {
     path: PathBuf,
     writer: Option<mcap::Writer<BufWriter<File>>>,
     schema: u16,
+    json_schema: u16,
     channels: HashMap<String, u16>,
     sequence: HashMap<u16, u32>,
     messages: u64,
@@ -132,10 +140,18 @@ impl RecordingWriter {
         let schema = writer
             .add_schema(SCHEMA_NAME, SCHEMA_ENCODING, WIRE_LAYOUT.as_bytes())
             .map_err(write_error(path))?;
+        let json_schema = writer
+            .add_schema(
+                DIAGNOSTICS_SCHEMA_NAME,
+                DIAGNOSTICS_SCHEMA_ENCODING,
+                interfaces::diagnostics::SCHEMA.as_bytes(),
+            )
+            .map_err(write_error(path))?;
         Ok(Self {
             path: path.to_owned(),
             writer: Some(writer),
             schema,
+            json_schema,
             channels: HashMap::new(),
             sequence: HashMap::new(),
             messages: 0,
@@ -146,6 +162,29 @@ impl RecordingWriter {
     /// and publish time `publish_ns`.
     pub fn write(
         &mut self,
+        topic: &str,
+        model_time_s: f64,
+        publish_ns: u64,
+        bytes: &[u8],
+    ) -> Result<(), RecordError> {
+        self.write_on(false, topic, model_time_s, publish_ns, bytes)
+    }
+
+    /// Appends a diagnostics record (JSON) on `topic`'s channel (schema
+    /// [`DIAGNOSTICS_SCHEMA_NAME`], encoding [`DIAGNOSTICS_ENCODING`]).
+    pub fn write_json(
+        &mut self,
+        topic: &str,
+        model_time_s: f64,
+        publish_ns: u64,
+        bytes: &[u8],
+    ) -> Result<(), RecordError> {
+        self.write_on(true, topic, model_time_s, publish_ns, bytes)
+    }
+
+    fn write_on(
+        &mut self,
+        json: bool,
         topic: &str,
         model_time_s: f64,
         publish_ns: u64,
@@ -162,8 +201,13 @@ impl RecordingWriter {
         let channel = match self.channels.get(topic) {
             Some(&c) => c,
             None => {
+                let (schema, encoding) = if json {
+                    (self.json_schema, DIAGNOSTICS_ENCODING)
+                } else {
+                    (self.schema, MESSAGE_ENCODING)
+                };
                 let c = w
-                    .add_channel(self.schema, topic, MESSAGE_ENCODING, &BTreeMap::new())
+                    .add_channel(schema, topic, encoding, &BTreeMap::new())
                     .map_err(&err)?;
                 self.channels.insert(topic.to_owned(), c);
                 c
@@ -311,23 +355,26 @@ fn le_u32(b: &[u8], at: usize) -> Option<u32> {
 /// Checks a chunk record's body: its layout and, when it carries one, the CRC of its records.
 fn check_chunk(body: &[u8]) -> Result<(), String> {
     // message_start_time, message_end_time, uncompressed_size (u64), uncompressed_crc (u32),
-    // compression (u32 length + text), records (u64 length + bytes).
+    // compression (u32 length + text), records (u64 length + bytes). Lengths come from the
+    // file: every offset is computed in u64 and checked against the record.
     let short = || "its fields are cut short".to_owned();
     let size = le_u64(body, 16).ok_or_else(short)?;
     let crc = le_u32(body, 24).ok_or_else(short)?;
-    let clen = le_u32(body, 28).ok_or_else(short)? as usize;
-    let compression = body.get(32..32 + clen).ok_or_else(short)?;
-    let at = 32 + clen;
-    let rlen = le_u64(body, at).ok_or_else(short)? as usize;
-    let records = body
-        .get(at + 8..)
-        .filter(|r| r.len() == rlen)
-        .ok_or_else(|| {
-            format!(
-                "its records field says {rlen} bytes, the record holds {}",
-                body.len().saturating_sub(at + 8)
-            )
-        })?;
+    let clen = u64::from(le_u32(body, 28).ok_or_else(short)?);
+    let n = body.len() as u64;
+    let at = 32u64
+        .checked_add(clen)
+        .filter(|&a| a + 8 <= n)
+        .ok_or_else(short)?;
+    let compression = &body[32..at as usize];
+    let rlen = le_u64(body, at as usize).ok_or_else(short)?;
+    let held = n - at - 8;
+    if rlen != held {
+        return Err(format!(
+            "its records field says {rlen} bytes, the record holds {held}"
+        ));
+    }
+    let records = &body[(at + 8) as usize..];
     if !compression.is_empty() {
         return Ok(()); // checked by the decompressing reader
     }

@@ -7,6 +7,9 @@ use interfaces::{Message, Stream, Topic, codec};
 
 use crate::file::{Break, Recording};
 
+/// Most gaps or repeats listed per channel.
+pub const MAX_LISTED: usize = 100;
+
 /// One channel of a recording.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ChannelStats {
@@ -20,8 +23,11 @@ pub struct ChannelStats {
     pub time_range_s: (f64, f64),
     /// For field streams: the steps recorded, as contiguous runs `(first, last)`.
     pub step_runs: Vec<(u64, u64)>,
-    /// Field streams: steps missing between the first and the last recorded.
+    /// Field streams: steps missing between the first and the last recorded (the first
+    /// [`MAX_LISTED`]).
     pub gaps: Vec<u64>,
+    /// Field streams: how many steps are missing in all.
+    pub missing: u64,
     /// Field streams: steps recorded more than once.
     pub repeats: Vec<u64>,
     /// Kinds of message on it (e.g. `Finish`, `Abort`) with their counts.
@@ -53,6 +59,24 @@ pub fn decode_recorded(rec: &Recording, index: usize) -> Result<Message, String>
     codec::decode_for(&r.data, &topic).map_err(|e| e.to_string())
 }
 
+/// Checks message `index`: a wire-format message decoded on its topic, or a diagnostics
+/// record checked as one. Returns its kind and the message.
+fn check_recorded(
+    rec: &Recording,
+    index: usize,
+) -> Result<(&'static str, Option<Message>), String> {
+    let r = &rec.messages[index];
+    let topic =
+        Topic::parse(&r.topic).ok_or_else(|| format!("{:?} is not a seaice topic", r.topic))?;
+    if topic.stream == Stream::Diagnostics {
+        let text = std::str::from_utf8(&r.data).map_err(|e| format!("not UTF-8: {e}"))?;
+        interfaces::diagnostics::check(&topic, text).map_err(|e| e.to_string())?;
+        return Ok(("diagnostics", None));
+    }
+    let m = codec::decode_for(&r.data, &topic).map_err(|e| e.to_string())?;
+    Ok((m.body.kind(), Some(m)))
+}
+
 /// Summarises a recording.
 pub fn inspect(rec: &Recording) -> Inspection {
     let mut channels: Vec<ChannelStats> = Vec::new();
@@ -70,6 +94,7 @@ pub fn inspect(rec: &Recording) -> Inspection {
                     time_range_s: (f64::INFINITY, f64::NEG_INFINITY),
                     step_runs: Vec::new(),
                     gaps: Vec::new(),
+                    missing: 0,
                     repeats: Vec::new(),
                     kinds: BTreeMap::new(),
                 });
@@ -82,10 +107,12 @@ pub fn inspect(rec: &Recording) -> Inspection {
         c.bytes += r.data.len() as u64;
         let t = r.log_time_ns as f64 / 1e9;
         c.time_range_s = (c.time_range_s.0.min(t), c.time_range_s.1.max(t));
-        match decode_recorded(rec, i) {
-            Ok(m) => {
-                *c.kinds.entry(m.body.kind()).or_insert(0) += 1;
-                if m.body.field_set().is_some() {
+        match check_recorded(rec, i) {
+            Ok((kind, m)) => {
+                *c.kinds.entry(kind).or_insert(0) += 1;
+                if let Some(m) = m
+                    && m.body.field_set().is_some()
+                {
                     steps[k].push(m.header.step);
                     last_step = Some(m.header.step);
                 }
@@ -110,12 +137,14 @@ pub fn inspect(rec: &Recording) -> Inspection {
         let mut sorted = s.clone();
         sorted.sort_unstable();
         for w in sorted.windows(2) {
-            if w[0] == w[1] && c.repeats.last() != Some(&w[0]) {
+            if w[0] == w[1] && c.repeats.last() != Some(&w[0]) && c.repeats.len() < MAX_LISTED {
                 c.repeats.push(w[0]);
             }
-            for g in w[0] + 1..w[1] {
+            // At most MAX_LISTED missing steps are listed (a hostile file may claim any step).
+            for g in (w[0] + 1..w[1]).take(MAX_LISTED.saturating_sub(c.gaps.len())) {
                 c.gaps.push(g);
             }
+            c.missing += w[1] - w[0] - 1;
         }
         sorted.dedup();
         let mut run = (sorted[0], sorted[0]);
@@ -143,7 +172,7 @@ pub fn inspect(rec: &Recording) -> Inspection {
 /// sequence and why), or the number of messages checked.
 pub fn verify(rec: &Recording) -> Result<u64, (usize, String, u32, String)> {
     for i in 0..rec.messages.len() {
-        if let Err(why) = decode_recorded(rec, i) {
+        if let Err(why) = check_recorded(rec, i) {
             let r = &rec.messages[i];
             return Err((i, r.topic.clone(), r.sequence, why));
         }

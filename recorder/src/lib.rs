@@ -24,7 +24,7 @@ pub fn recorded_topics(run: &RunId) -> Vec<Topic> {
     for p in &producers {
         for s in Stream::ALL {
             let produced = match s {
-                Stream::Handshake | Stream::Control => true,
+                Stream::Handshake | Stream::Control | Stream::Diagnostics => true,
                 Stream::ToIce => *p != ComponentName::ice(),
                 Stream::ToOcean | Stream::ToAtmosphere => *p == ComponentName::ice(),
             };
@@ -53,13 +53,16 @@ mod tests {
                 "seaice/r/ocean/handshake",
                 "seaice/r/ocean/to-ice",
                 "seaice/r/ocean/control",
+                "seaice/r/ocean/diagnostics",
                 "seaice/r/atmosphere/handshake",
                 "seaice/r/atmosphere/to-ice",
                 "seaice/r/atmosphere/control",
+                "seaice/r/atmosphere/diagnostics",
                 "seaice/r/ice/handshake",
                 "seaice/r/ice/to-ocean",
                 "seaice/r/ice/to-atmosphere",
                 "seaice/r/ice/control",
+                "seaice/r/ice/diagnostics",
             ]
         );
     }

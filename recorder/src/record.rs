@@ -11,9 +11,10 @@
 //!
 //! The recorder leaves when the run is over: the ice's `Finish` and the `Finish` of every
 //! other producer that announced itself (a handshake) are recorded; or 0.5 s after the last
-//! message once an `Abort` was recorded; or when the ice has gone; or on SIGINT/SIGTERM. Each
-//! time, everything still pending is recorded first and the file is finished with its
-//! summary and index. The file is flushed after every message of the ice's feedback and
+//! message once an `Abort` was recorded; or when the ice has gone; or on SIGINT/SIGTERM (once
+//! the bus has been quiet for 0.5 s, at most 3 s later). Each time, everything still pending is
+//! recorded first and the file is finished with its summary and index, also when the recorder
+//! stops on an error of its own. The file is flushed after every message of the ice's feedback and
 //! whenever the bus is quiet, so a SIGKILL loses at most the step being written.
 
 use std::collections::BTreeMap;
@@ -88,6 +89,8 @@ pub struct RecordSummary {
 
 /// How long the recorder stays after a recorded `Abort` once the bus is quiet.
 pub const ABORT_QUIET: Duration = Duration::from_millis(500);
+/// Longest time the recorder stays after SIGINT/SIGTERM to record the components' last words.
+pub const TERMINATION_LINGER: Duration = Duration::from_secs(3);
 /// How long the recorder waits for the other producers' `Finish` after the ice's.
 pub const FINISH_WAIT: Duration = Duration::from_secs(10);
 /// How often the recorder checks, while the bus is quiet, whether the ice is still there.
@@ -127,9 +130,29 @@ impl State {
 
     fn take(&mut self, topic: &Topic, bytes: &[u8]) -> Result<(), RecordError> {
         let clock = Instant::now();
+        if topic.stream == Stream::Diagnostics {
+            // JSON, on a channel any MCAP tool plots; the log time is the record's model time.
+            let time = interfaces::diagnostics::time_and_step(bytes)
+                .map(|(t, _)| t)
+                .filter(|&t| crate::file::log_time_ns("", t).is_ok())
+                .unwrap_or(self.last_time_s);
+            let name = topic.to_string();
+            self.writer()?.write_json(&name, time, wall_ns(), bytes)?;
+            self.dirty = true;
+            self.summary.messages += 1;
+            self.summary.bytes += bytes.len() as u64;
+            self.last_message = Instant::now();
+            self.summary.busy += clock.elapsed();
+            return Ok(());
+        }
         let decoded = codec::decode_for(bytes, topic);
         let time = match &decoded {
-            Ok(m) => m.header.model_time_s,
+            // A model time that cannot be a log time (before 1970, past 2554) is recorded at
+            // the last one seen rather than lost.
+            Ok(m) if crate::file::log_time_ns("", m.header.model_time_s).is_ok() => {
+                m.header.model_time_s
+            }
+            Ok(_) => self.last_time_s,
             Err(e) => {
                 self.summary.undecodable += 1;
                 eprintln!(
@@ -256,18 +279,45 @@ pub fn record(
             ending: Ending::Finished,
         },
     };
+    let looped = record_loop(t, &mut subs, &mut st);
+    // The file is finished (summary and index) whatever ended the loop.
+    let clock = Instant::now();
+    let finished = match st.writer.take() {
+        Some(w) => w.finish(),
+        None => Ok(()),
+    };
+    st.summary.busy += clock.elapsed();
+    st.summary.ending = looped?;
+    finished?;
+    Ok(st.summary)
+}
+
+/// The recorder's loop; returns why it ended.
+fn record_loop(
+    t: &mut dyn Transport,
+    subs: &mut [Box<dyn Subscriber>],
+    st: &mut State,
+) -> Result<Ending, RecorderError> {
     let mut ice_finished_at: Option<Instant> = None;
+    let mut stopping_since: Option<Instant> = None;
     let mut liveness_checked = Instant::now();
     let ending = loop {
-        if drain(&mut subs, &mut st)? {
+        if drain(subs, st)? {
             continue;
         }
         st.flush()?;
-        if interfaces::signals::termination_requested() {
-            break Ending::Interrupted;
-        }
         if st.all_finished() {
             break Ending::Finished;
+        }
+        if interfaces::signals::termination_requested() {
+            // The components are stopping too and may still send their Abort: record what
+            // comes while the bus is not quiet, at most TERMINATION_LINGER.
+            let since = *stopping_since.get_or_insert_with(Instant::now);
+            if since.elapsed() > TERMINATION_LINGER
+                || (since.elapsed() > ABORT_QUIET && st.last_message.elapsed() > ABORT_QUIET)
+            {
+                break Ending::Interrupted;
+            }
         }
         if st.finished.contains(&ComponentName::ice()) {
             let at = *ice_finished_at.get_or_insert_with(Instant::now);
@@ -287,7 +337,7 @@ pub fn record(
             liveness_checked = Instant::now();
             if t.peer_state(&ComponentName::ice())? == PeerState::Gone {
                 // What it sent before it left is pending: take it first.
-                drain(&mut subs, &mut st)?;
+                drain(subs, st)?;
                 break if st.all_finished() {
                     Ending::Finished
                 } else {
@@ -297,14 +347,8 @@ pub fn record(
         }
         std::thread::sleep(IDLE);
     };
-    drain(&mut subs, &mut st)?;
-    let clock = Instant::now();
-    if let Some(w) = st.writer.take() {
-        w.finish()?;
-    }
-    st.summary.busy += clock.elapsed();
-    st.summary.ending = ending;
-    Ok(st.summary)
+    drain(subs, st)?;
+    Ok(ending)
 }
 
 /// The default file name of a run's recording, beside its outputs.

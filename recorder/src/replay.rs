@@ -115,6 +115,9 @@ impl ReplayPlan {
                 why,
             };
             let topic = Topic::parse(&r.topic).ok_or_else(|| bad("not a seaice topic".into()))?;
+            if topic.stream == Stream::Diagnostics {
+                continue; // JSON for monitoring; not part of the coupling
+            }
             let msg = codec::decode_for(&r.data, &topic).map_err(|e| bad(e.to_string()))?;
             run.get_or_insert_with(|| topic.run.clone());
             if topic.producer == ComponentName::ice() {
@@ -350,7 +353,8 @@ pub fn first_difference(
 pub struct ReplaySummary {
     /// Steps played.
     pub steps: u64,
-    /// Feedback messages compared with the recording.
+    /// Feedback messages compared with the recording (a step whose feedback was not recorded
+    /// counts as a difference).
     pub compared: u64,
     /// Values compared bit for bit.
     pub values: u64,
@@ -465,6 +469,18 @@ fn replay_loop(
                     "its feedback of step {} while the replay waited for step {k}",
                     msg.header.step
                 )));
+            }
+            if !plan.feedback.contains_key(&(p.stream, k)) {
+                // Nothing to compare with is a difference, not a pass.
+                summary.differing += 1;
+                summary.first_difference.get_or_insert(Difference {
+                    step: k,
+                    stream: p.stream,
+                    field: "message".into(),
+                    index: None,
+                    recorded: "absent".into(),
+                    replayed: "present".into(),
+                });
             }
             if let Some(rec) = plan.feedback.get(&(p.stream, k)) {
                 summary.compared += 1;

@@ -173,15 +173,15 @@ pub fn launch(
         }
     }
     let t0 = Instant::now();
-    let mut procs = Vec::new();
+    // The recorder may start last: every other role waits for its subscriptions.
+    let mut procs = vec![Supervised::spawn("ice", &exe, &ice_args)?];
+    for (role, args) in &peer_args {
+        procs.push(Supervised::spawn(role.subcommand(), &exe, args)?);
+    }
     if record {
         let mut r = Supervised::spawn("recorder", &exe, &recorder_args)?;
         r.critical = false;
         procs.push(r);
-    }
-    procs.push(Supervised::spawn("ice", &exe, &ice_args)?);
-    for (role, args) in &peer_args {
-        procs.push(Supervised::spawn(role.subcommand(), &exe, args)?);
     }
     eprintln!(
         "seaice run: started {}",

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use recorder::file::read_recording;
-use recorder::inspect::{inspect, verify};
+use recorder::inspect::{decode_recorded, inspect, verify};
 use recorder::record::RUN_METADATA;
 
 use crate::scene::time::format_utc;
@@ -12,10 +12,13 @@ use crate::scene::time::format_utc;
 /// Prints the channels of a recording (messages, bytes, model-time range, steps, gaps and
 /// repeats), its run description, and where it breaks; with `check`, decodes every message.
 /// Fails if the file breaks, a message does not decode, or a field stream has gaps or repeats.
-pub fn run_inspect(file: &Path, check: bool) -> Result<()> {
+pub fn run_inspect(file: &Path, check: bool, export: Option<(&str, &Path)>) -> Result<()> {
     let bytes =
         std::fs::read(file).with_context(|| format!("reading the recording {}", file.display()))?;
     let rec = read_recording(&bytes, file)?;
+    if let Some((stream, out)) = export {
+        return export_stream(file, &rec, stream, out);
+    }
     let ins = inspect(&rec);
     println!(
         "{}: {:.3} MB, {} complete messages on {} channels; {}",
@@ -80,8 +83,18 @@ pub fn run_inspect(file: &Path, check: bool) -> Result<()> {
             format_utc(c.time_range_s.1),
             if steps.is_empty() { kinds } else { steps }
         );
-        if !c.gaps.is_empty() {
-            faults.push(format!("{}: steps missing: {:?}", c.topic, c.gaps));
+        if c.missing > 0 {
+            faults.push(format!(
+                "{}: {} steps missing: {:?}{}",
+                c.topic,
+                c.missing,
+                c.gaps,
+                if c.missing > c.gaps.len() as u64 {
+                    " …"
+                } else {
+                    ""
+                }
+            ));
         }
         if !c.repeats.is_empty() {
             faults.push(format!("{}: steps repeated: {:?}", c.topic, c.repeats));
@@ -100,7 +113,7 @@ pub fn run_inspect(file: &Path, check: bool) -> Result<()> {
     }
     if let Some(b) = &ins.broken {
         faults.push(format!(
-            "the file breaks at byte {} ({}); the last complete step before it is {}",
+            "the file breaks at byte {} ({}); the last field message before it is of step {}",
             b.offset,
             b.reason,
             ins.last_step
@@ -116,4 +129,77 @@ pub fn run_inspect(file: &Path, check: bool) -> Result<()> {
         }
         bail!("{}: {}", file.display(), faults.join("; "))
     }
+}
+
+/// `--export STREAM --out FILE.nc`: the field messages of the channel whose topic ends with
+/// `/STREAM` (e.g. `ocean/to-ice`, `ice/to-ocean`) as CF NetCDF.
+fn export_stream(
+    file: &Path,
+    rec: &recorder::file::Recording,
+    stream: &str,
+    out: &Path,
+) -> Result<()> {
+    let suffix = format!("/{}", stream.trim_start_matches('/'));
+    let mut topics: Vec<&str> = rec
+        .messages
+        .iter()
+        .map(|m| m.topic.as_str())
+        .filter(|t| t.ends_with(&suffix))
+        .collect();
+    topics.sort_unstable();
+    topics.dedup();
+    if topics.iter().any(|t| t.ends_with("/diagnostics")) {
+        bail!(
+            "{}: {suffix:?} is a diagnostics channel (JSON records); --export writes the fields of a field stream (ocean/to-ice, atmosphere/to-ice, ice/to-ocean, ice/to-atmosphere)",
+            file.display()
+        );
+    }
+    let topic = match topics.as_slice() {
+        [one] => one.to_string(),
+        [] => {
+            let mut all: Vec<&str> = rec.messages.iter().map(|m| m.topic.as_str()).collect();
+            all.sort_unstable();
+            all.dedup();
+            bail!(
+                "{}: no channel ends with {suffix:?}; the field streams are {}",
+                file.display(),
+                all.iter()
+                    .filter(|t| t.contains("/to-"))
+                    .map(|t| t.splitn(3, '/').nth(2).unwrap_or(t))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        }
+        many => bail!(
+            "{}: {suffix:?} matches {many:?}; give more of the topic",
+            file.display()
+        ),
+    };
+    let mut msgs = Vec::new();
+    for (i, m) in rec.messages.iter().enumerate() {
+        if m.topic == topic {
+            msgs.push(decode_recorded(rec, i).map_err(|why| {
+                anyhow::anyhow!(
+                    "{}: message {i} ({topic}) does not decode: {why}",
+                    file.display()
+                )
+            })?);
+        }
+    }
+    crate::output::stream_netcdf::write_stream(out, &topic, &msgs)?;
+    println!(
+        "{}: {} steps of {topic} written to {}",
+        file.display(),
+        msgs.len(),
+        out.display()
+    );
+    if let Some(b) = &rec.broken {
+        eprintln!(
+            "{}: note: the file breaks at byte {} ({}); the steps before it were exported",
+            file.display(),
+            b.offset,
+            b.reason
+        );
+    }
+    Ok(())
 }

@@ -194,6 +194,11 @@ pub fn run_replay(choice: &ReplayChoice, bus: &BusChoice, out: &OutChoice) -> Re
         timeout * 2 + timeout.saturating_mul(plan.steps.min(u32::MAX as u64) as u32),
     );
     if let Err(e) = ice {
+        // The replay sees the ice gone within a liveness slice; give it that long to say why.
+        let deadline = Instant::now() + std::time::Duration::from_secs(3);
+        while !driver.is_finished() && Instant::now() < deadline {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
         if !driver.is_finished() {
             return Err(e.context("the replay stopped: the ice failed"));
         }

@@ -238,6 +238,7 @@ struct Peer {
 }
 
 struct IcePublishers {
+    diagnostics: Box<dyn Publisher>,
     handshake: Box<dyn Publisher>,
     control: Box<dyn Publisher>,
     to_ocean: Box<dyn Publisher>,
@@ -272,6 +273,7 @@ pub fn run_coupled_ice(
         });
     }
     let mut pubs = IcePublishers {
+        diagnostics: t.publisher(&Topic::new(&run, &ice, Stream::Diagnostics))?,
         handshake: t.publisher(&Topic::new(&run, &ice, Stream::Handshake))?,
         control: t.publisher(&Topic::new(&run, &ice, Stream::Control))?,
         to_ocean: t.publisher(&Topic::new(&run, &ice, Stream::ToOcean))?,
@@ -453,6 +455,8 @@ fn coupled_loop(
             wait_for_subscribers_of(t, &recorder, &mut **p, 2, timeout)
                 .map_err(|e| CoupledError::waiting(e, &recorder, "its subscribers".into()))?;
         }
+        wait_for_subscribers_of(t, &recorder, &mut *pubs.diagnostics, 1, timeout)
+            .map_err(|e| CoupledError::waiting(e, &recorder, "its subscribers".into()))?;
     }
     let steps = scene.steps();
     pubs.handshake.publish(&Message::new(
@@ -526,7 +530,8 @@ fn coupled_loop(
         forcing.seal();
         let clock = Instant::now();
         let report = model.step(&forcing, t_k, t_next)?;
-        times.model += clock.elapsed();
+        let step_wall = clock.elapsed();
+        times.model += step_wall;
         for peer in peers.iter() {
             let clock = Instant::now();
             let g = peer.grid.as_ref().expect("handshake checked");
@@ -557,6 +562,15 @@ fn coupled_loop(
             ))?;
             times.calls += clock.elapsed();
         }
+        let clock = Instant::now();
+        // Best effort: diagnostics never stop the run.
+        if let Err(e) = pubs
+            .diagnostics
+            .publish_diagnostics(&diagnostics(model, &report, k, t_next, step_wall))
+        {
+            tracing::warn!("ice: diagnostics of step {k} not sent: {e}");
+        }
+        times.calls += clock.elapsed();
         let clock = Instant::now();
         observer
             .interval(model, &report, k, t_next, &forcing)
@@ -603,6 +617,45 @@ fn coupled_loop(
     times.wire = timing::snapshot().since(&wire);
     summary.times = times;
     Ok(summary)
+}
+
+/// The ice's diagnostics record of step `k` (state at `t1`, the end of the step; see
+/// `interfaces::diagnostics`): particles, mass, ice area (Σ m/(ρ h)), area-weighted mean and
+/// largest thickness, the step's budget residuals, new particles, dynamics sub-steps and the
+/// wall time of the model step.
+fn diagnostics(
+    model: &IceModel,
+    report: &IntervalReport,
+    k: u64,
+    t1: f64,
+    step_wall: Duration,
+) -> String {
+    let p = &model.particles;
+    let rho = model.thermo.rho_ice;
+    let (mut area, mut thickest) = (0.0, 0.0_f64);
+    for i in 0..p.len() {
+        if p.thickness[i] > 0.0 {
+            area += p.mass[i] / (rho * p.thickness[i]);
+            thickest = thickest.max(p.thickness[i]);
+        }
+    }
+    let mass = p.total_mass();
+    serde_json::json!({
+        "component": "ice",
+        "step": k,
+        "model_time_s": t1,
+        "particles": report.particles,
+        "mass_kg": mass,
+        "ice_area_m2": area,
+        "mean_thickness_m": if area > 0.0 { mass / (rho * area) } else { 0.0 },
+        "max_thickness_m": thickest,
+        "mass_residual_relative": report.mass_residual,
+        "max_energy_residual_w_m2": report.max_energy_residual,
+        "new_particles": report.new_particles,
+        "substeps": report.substeps,
+        "step_wall_s": step_wall.as_secs_f64(),
+    })
+    .to_string()
 }
 
 /// Receives the forcing of step `k` from `peer` (checked), or its `Finish` when `k` is the

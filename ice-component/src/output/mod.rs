@@ -6,3 +6,4 @@ pub mod dynamics_figure;
 pub mod dynamics_netcdf;
 pub mod figures;
 pub mod netcdf;
+pub mod stream_netcdf;

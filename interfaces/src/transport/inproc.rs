@@ -165,6 +165,10 @@ impl Publisher for InProcPublisher {
         })?;
         timing::sending(|| self.deliver(bytes))
     }
+    fn publish_diagnostics(&mut self, json: &str) -> Result<(), TransportError> {
+        crate::diagnostics::check(&self.topic, json)?;
+        timing::sending(|| self.deliver(json.as_bytes()))
+    }
     #[cfg(feature = "fault-injection")]
     fn publish_unchecked(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
         self.deliver(bytes)

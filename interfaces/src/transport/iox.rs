@@ -436,13 +436,18 @@ impl Transport for IoxTransport {
         let watch = self.pubsub(topic)?;
         let config = self.node.config().clone();
         let timeout = self.send_timeout;
+        // Diagnostics are best effort: a full subscriber (a slow watcher) loses a record
+        // rather than blocking the run.
+        let lossy = topic.stream == crate::topic::Stream::Diagnostics;
         let publisher = service
             .publisher_builder()
             .initial_max_slice_len(INITIAL_SLICE)
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
             .set_backpressure_handler(move |info: &iceoryx2::port::BackpressureInfo| {
-                if info.elapsed_time > timeout {
+                if lossy {
+                    BackpressureAction::DiscardData
+                } else if info.elapsed_time > timeout {
                     BackpressureAction::DiscardDataAndFail
                 } else if info.retries > 0
                     && info.retries.is_multiple_of(DEAD_CHECK_RETRIES)
@@ -635,6 +640,18 @@ impl Publisher for IoxPublisher {
                 source,
             }
         })?;
+        timing::sending(|| {
+            self.send_with(bytes.len(), |buf| {
+                for (d, s) in buf.iter_mut().zip(bytes) {
+                    d.write(*s);
+                }
+                Ok(bytes.len().min(buf.len()))
+            })
+        })
+    }
+    fn publish_diagnostics(&mut self, json: &str) -> Result<(), TransportError> {
+        crate::diagnostics::check(&self.topic, json)?;
+        let bytes = json.as_bytes();
         timing::sending(|| {
             self.send_with(bytes.len(), |buf| {
                 for (d, s) in buf.iter_mut().zip(bytes) {

@@ -101,6 +101,14 @@ pub enum TransportError {
         /// Which backend found it.
         backend: &'static str,
     },
+    /// A diagnostics record that cannot be sent (see [`crate::diagnostics`]).
+    #[error("diagnostics on {topic}: {why}")]
+    Diagnostics {
+        /// The topic.
+        topic: String,
+        /// What is wrong.
+        why: String,
+    },
     /// The backend failed.
     #[error("{backend}: {what}")]
     Backend {
@@ -179,6 +187,10 @@ pub trait Publisher {
     /// Sends bytes that already are an encoded message (replay). They are checked with
     /// [`codec::decode_for`] first, so nothing invalid leaves this process.
     fn publish_encoded(&mut self, bytes: &[u8]) -> Result<(), TransportError>;
+
+    /// Sends a diagnostics record (a JSON object) on this diagnostics topic, checked with
+    /// [`crate::diagnostics::check`] first.
+    fn publish_diagnostics(&mut self, json: &str) -> Result<(), TransportError>;
 
     /// Fault injection for tests (feature `fault-injection`): sends `bytes` exactly as given,
     /// without any of the checks of [`Publisher::publish_encoded`], so a test can put an invalid

@@ -261,7 +261,12 @@ impl Transport for ZenohTransport {
         let publisher = self
             .session
             .declare_publisher(key.clone())
-            .congestion_control(CongestionControl::Block)
+            // Diagnostics are best effort: dropped rather than blocking the run.
+            .congestion_control(if topic.stream == crate::topic::Stream::Diagnostics {
+                CongestionControl::Drop
+            } else {
+                CongestionControl::Block
+            })
             .wait()
             .map_err(|e| err(format!("publisher {key}: {e}")))?;
         Ok(Box::new(ZenohPublisher {
@@ -351,6 +356,10 @@ impl Publisher for ZenohPublisher {
             }
         })?;
         timing::sending(|| self.put(bytes.to_vec()))
+    }
+    fn publish_diagnostics(&mut self, json: &str) -> Result<(), TransportError> {
+        crate::diagnostics::check(&self.topic, json)?;
+        timing::sending(|| self.put(json.as_bytes().to_vec()))
     }
     #[cfg(feature = "fault-injection")]
     fn publish_unchecked(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
