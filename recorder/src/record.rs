@@ -95,8 +95,16 @@ pub const TERMINATION_LINGER: Duration = Duration::from_secs(3);
 pub const FINISH_WAIT: Duration = Duration::from_secs(10);
 /// How often the recorder checks, while the bus is quiet, whether the ice is still there.
 const LIVENESS_EVERY: Duration = Duration::from_millis(100);
-/// Sleep between two passes over the subscribers when nothing came.
+/// Sleep between two passes over the subscribers when nothing came, for the first
+/// [`IDLE_FAST_PASSES`] quiet passes after a message (a burst: the next message of a step is
+/// near); then [`IDLE_SLOW`], so that a recorder waiting through the ice's computation of a
+/// step takes next to no CPU from it (a subscriber buffers 4 messages, a step sends one per
+/// stream, so no publisher waits for it).
 const IDLE: Duration = Duration::from_millis(1);
+/// See [`IDLE`].
+const IDLE_SLOW: Duration = Duration::from_millis(10);
+/// See [`IDLE`].
+const IDLE_FAST_PASSES: u32 = 20;
 
 fn wall_ns() -> u64 {
     SystemTime::now()
@@ -301,10 +309,13 @@ fn record_loop(
     let mut ice_finished_at: Option<Instant> = None;
     let mut stopping_since: Option<Instant> = None;
     let mut liveness_checked = Instant::now();
+    let mut quiet_passes = 0u32;
     let ending = loop {
         if drain(subs, st)? {
+            quiet_passes = 0;
             continue;
         }
+        quiet_passes = quiet_passes.saturating_add(1);
         st.flush()?;
         if st.all_finished() {
             break Ending::Finished;
@@ -345,7 +356,11 @@ fn record_loop(
                 };
             }
         }
-        std::thread::sleep(IDLE);
+        std::thread::sleep(if quiet_passes < IDLE_FAST_PASSES {
+            IDLE
+        } else {
+            IDLE_SLOW
+        });
     };
     drain(subs, st)?;
     Ok(ending)
