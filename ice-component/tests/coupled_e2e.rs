@@ -10,53 +10,23 @@
 //!   with the outputs so far complete and the manifest incomplete;
 //! - the default 48 h run writes every output and shows the paper's behaviour.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use seaice_tests::{Proc, unique_run_id};
 
 mod common;
 
+use common::{manifest, read_var, scene, tmp};
+
 const SEAICE: &str = env!("CARGO_BIN_EXE_seaice");
 /// Longest wait for any run here (the 48 h run takes ≈ 16 s alone on the 2-core machine).
 const T: Duration = Duration::from_secs(300);
-
-/// A fresh temporary folder.
-fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(unique_run_id(tag));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// The default scene with `replace` applied (pairs of exact strings), its data paths made
-/// absolute, written into `dir`.
-fn scene(dir: &Path, name: &str, replace: &[(&str, &str)]) -> PathBuf {
-    let repo = common::repo();
-    let mut text = std::fs::read_to_string(repo.join("scenes/liaodong-bay.toml"))
-        .unwrap()
-        .replace("\"../data/", &format!("\"{}/data/", repo.display()));
-    for (a, b) in replace {
-        assert!(text.contains(a), "the default scene holds {a:?}");
-        text = text.replace(a, b);
-    }
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
 
 fn seaice(args: &[&str], env: &[(&str, &str)]) -> (bool, String) {
     let mut p = Proc::spawn_env(SEAICE, args, env).unwrap();
     let (status, lines) = p.wait_exit(T);
     (status.success(), lines.join("\n"))
-}
-
-fn manifest(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap()
-}
-
-fn read_var(path: &Path, name: &str) -> Vec<f64> {
-    let mut r = netcdf3::FileReader::open(path).unwrap();
-    r.read_var_f64(name).unwrap()
 }
 
 #[test]

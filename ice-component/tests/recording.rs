@@ -10,7 +10,7 @@
 //!   to the live run's bits, `inspect` and `replay` naming the byte where it breaks;
 //! - a flipped byte, a cut file and a file that is not MCAP give named errors, never a panic.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
 
 use recorder::file::read_recording;
@@ -18,38 +18,15 @@ use seaice_tests::{Proc, unique_run_id};
 
 mod common;
 
+use common::{manifest, read_var, scene, tmp};
+
 const SEAICE: &str = env!("CARGO_BIN_EXE_seaice");
 const T: Duration = Duration::from_secs(240);
-
-fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(unique_run_id(tag));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// The default scene with `replace` applied, its data paths made absolute, written into `dir`.
-fn scene(dir: &Path, name: &str, replace: &[(&str, &str)]) -> PathBuf {
-    let repo = common::repo();
-    let mut text = std::fs::read_to_string(repo.join("scenes/liaodong-bay.toml"))
-        .unwrap()
-        .replace("\"../data/", &format!("\"{}/data/", repo.display()));
-    for (a, b) in replace {
-        assert!(text.contains(a), "the default scene holds {a:?}");
-        text = text.replace(a, b);
-    }
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
 
 fn seaice(args: &[&str]) -> (bool, String) {
     let mut p = Proc::spawn(SEAICE, args).unwrap();
     let (status, lines) = p.wait_exit(T);
     (status.success(), lines.join("\n"))
-}
-
-fn manifest(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap()
 }
 
 /// The output files of a run folder but the manifest and the recording, sorted.
@@ -61,11 +38,6 @@ fn outputs(dir: &Path) -> Vec<String> {
         .collect();
     v.sort();
     v
-}
-
-fn read_var(path: &Path, name: &str) -> Vec<f64> {
-    let mut r = netcdf3::FileReader::open(path).unwrap();
-    r.read_var_f64(name).unwrap()
 }
 
 /// A live run of `steps` steps of `scene_path` over `transport` into `out`.

@@ -73,7 +73,7 @@ fn check_recorded(
         interfaces::diagnostics::check(&topic, text).map_err(|e| e.to_string())?;
         return Ok(("diagnostics", None));
     }
-    let m = codec::decode_for(&r.data, &topic).map_err(|e| e.to_string())?;
+    let m = decode_recorded(rec, index)?;
     Ok((m.body.kind(), Some(m)))
 }
 

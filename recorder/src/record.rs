@@ -138,60 +138,44 @@ impl State {
 
     fn take(&mut self, topic: &Topic, bytes: &[u8]) -> Result<(), RecordError> {
         let clock = Instant::now();
+        let name = topic.to_string();
+        // A model time that cannot be a log time (before 1970, past 2554) is recorded at the
+        // last one seen rather than lost.
+        let loggable = |t: f64| crate::file::log_time_ns("", t).is_ok();
         if topic.stream == Stream::Diagnostics {
             // JSON, on a channel any MCAP tool plots; the log time is the record's model time.
             let time = interfaces::diagnostics::time_and_step(bytes)
                 .map(|(t, _)| t)
-                .filter(|&t| crate::file::log_time_ns("", t).is_ok())
+                .filter(|&t| loggable(t))
                 .unwrap_or(self.last_time_s);
-            let name = topic.to_string();
             self.writer()?.write_json(&name, time, wall_ns(), bytes)?;
-            self.dirty = true;
-            self.summary.messages += 1;
-            self.summary.bytes += bytes.len() as u64;
-            self.last_message = Instant::now();
-            self.summary.busy += clock.elapsed();
-            return Ok(());
+        } else {
+            let time = match codec::decode_for(bytes, topic) {
+                Ok(m) => {
+                    let time = m.header.model_time_s;
+                    self.note(&topic.producer, m.body);
+                    if loggable(time) {
+                        time
+                    } else {
+                        self.last_time_s
+                    }
+                }
+                Err(e) => {
+                    self.summary.undecodable += 1;
+                    eprintln!(
+                        "recorder: {topic}: a message that does not decode ({e}); recorded as is"
+                    );
+                    self.last_time_s
+                }
+            };
+            self.last_time_s = time;
+            self.writer()?.write(&name, time, wall_ns(), bytes)?;
         }
-        let decoded = codec::decode_for(bytes, topic);
-        let time = match &decoded {
-            // A model time that cannot be a log time (before 1970, past 2554) is recorded at
-            // the last one seen rather than lost.
-            Ok(m) if crate::file::log_time_ns("", m.header.model_time_s).is_ok() => {
-                m.header.model_time_s
-            }
-            Ok(_) => self.last_time_s,
-            Err(e) => {
-                self.summary.undecodable += 1;
-                eprintln!(
-                    "recorder: {topic}: a message that does not decode ({e}); recorded as is"
-                );
-                self.last_time_s
-            }
-        };
-        self.last_time_s = time;
-        let name = topic.to_string();
-        self.writer()?.write(&name, time, wall_ns(), bytes)?;
         self.dirty = true;
         self.summary.messages += 1;
         self.summary.bytes += bytes.len() as u64;
-        let producer = &topic.producer;
-        if let Ok(m) = decoded {
-            match m.body {
-                Body::Handshake(_) if !self.announced.contains(producer) => {
-                    self.announced.push(producer.clone());
-                }
-                Body::Control(Control::Finish) if !self.finished.contains(producer) => {
-                    self.finished.push(producer.clone());
-                }
-                Body::Control(Control::Abort { reason }) if self.abort.is_none() => {
-                    self.abort = Some((producer.to_string(), reason));
-                }
-                _ => {}
-            }
-        }
         // The ice's feedback ends a coupling step: on disk before the next one.
-        if *producer == ComponentName::ice()
+        if topic.producer == ComponentName::ice()
             && matches!(topic.stream, Stream::ToOcean | Stream::ToAtmosphere)
         {
             self.flush()?;
@@ -199,6 +183,22 @@ impl State {
         self.last_message = Instant::now();
         self.summary.busy += clock.elapsed();
         Ok(())
+    }
+
+    /// Notes what a message of `producer` says of the run's progress (handshake, finish, abort).
+    fn note(&mut self, producer: &ComponentName, body: Body) {
+        match body {
+            Body::Handshake(_) if !self.announced.contains(producer) => {
+                self.announced.push(producer.clone());
+            }
+            Body::Control(Control::Finish) if !self.finished.contains(producer) => {
+                self.finished.push(producer.clone());
+            }
+            Body::Control(Control::Abort { reason }) if self.abort.is_none() => {
+                self.abort = Some((producer.to_string(), reason));
+            }
+            _ => {}
+        }
     }
 
     fn flush(&mut self) -> Result<(), RecordError> {

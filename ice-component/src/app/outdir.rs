@@ -26,12 +26,7 @@ pub const RECORDING: &str = recorder::record::RECORDING_FILE;
 /// Lists `name` (a file in `dir` written by another process, e.g. the recorder) in the
 /// manifest of `dir` with its size now. Does nothing if `dir` has no seaice manifest.
 pub fn list_in_manifest(dir: &Path, name: &str) -> Result<(), OutputError> {
-    let m = dir.join(MANIFEST);
-    let Some(mut manifest) = std::fs::read_to_string(&m)
-        .ok()
-        .and_then(|t| serde_json::from_str::<Manifest>(&t).ok())
-        .filter(|m| m.tool == "seaice")
-    else {
+    let Some(mut manifest) = read_manifest(dir) else {
         return Ok(());
     };
     let p = dir.join(name);
@@ -43,9 +38,23 @@ pub fn list_in_manifest(dir: &Path, name: &str) -> Result<(), OutputError> {
         file: name.to_owned(),
         bytes,
     });
-    let text = serde_json::to_string_pretty(&manifest).unwrap_or_default();
+    write_manifest(dir, &manifest)
+}
+
+/// The manifest of `dir`, if it holds one that parses as a seaice manifest.
+fn read_manifest(dir: &Path) -> Option<Manifest> {
+    std::fs::read_to_string(dir.join(MANIFEST))
+        .ok()
+        .and_then(|t| serde_json::from_str::<Manifest>(&t).ok())
+        .filter(|m| m.tool == "seaice")
+}
+
+/// Writes `manifest` as `dir/manifest.json` atomically (temporary name, then rename).
+fn write_manifest(dir: &Path, manifest: &Manifest) -> Result<(), OutputError> {
+    let text = serde_json::to_string_pretty(manifest).unwrap_or_default();
     let tmp = dir.join(format!(".{MANIFEST}.tmp"));
     std::fs::write(&tmp, text + "\n").map_err(io(&tmp, "writing"))?;
+    let m = dir.join(MANIFEST);
     std::fs::rename(&tmp, &m).map_err(io(&m, "moving into place"))
 }
 
@@ -234,10 +243,7 @@ impl RunOutput {
                 }
                 // Ours only if the manifest parses as a seaice manifest; then only the plain
                 // file names it lists that are in this folder.
-                let previous = std::fs::read_to_string(dir.join(MANIFEST))
-                    .ok()
-                    .and_then(|t| serde_json::from_str::<Manifest>(&t).ok())
-                    .filter(|m| m.tool == "seaice");
+                let previous = read_manifest(dir);
                 let listed: Vec<String> = previous
                     .iter()
                     .flat_map(|m| m.outputs.iter().map(|o| o.file.clone()))
@@ -363,11 +369,7 @@ impl RunOutput {
     }
 
     fn write_manifest(&self) -> Result<(), OutputError> {
-        let text = serde_json::to_string_pretty(&self.manifest).unwrap_or_default();
-        let tmp = self.dir.join(format!(".{MANIFEST}.tmp"));
-        std::fs::write(&tmp, text + "\n").map_err(io(&tmp, "writing"))?;
-        let m = self.dir.join(MANIFEST);
-        std::fs::rename(&tmp, &m).map_err(io(&m, "moving into place"))
+        write_manifest(&self.dir, &self.manifest)
     }
 }
 

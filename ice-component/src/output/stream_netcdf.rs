@@ -59,6 +59,10 @@ pub fn write_stream(path: &Path, topic: &str, msgs: &[Message]) -> Result<(), Ne
     }
     let (nx, ny) = first.grid.shape();
     let (nx, ny) = (nx as usize, ny as usize);
+    // Coordinates of n nodes from `start`, `step` apart.
+    let line = |n: usize, start: f64, step: f64| -> Vec<f64> {
+        (0..n).map(|k| start + k as f64 * step).collect()
+    };
     let (ydim, xdim, coords): (&str, &str, [Axis; 2]) = match &first.grid {
         Grid::LonLat {
             lon0_deg,
@@ -71,13 +75,13 @@ pub fn write_stream(path: &Path, topic: &str, msgs: &[Message]) -> Result<(), Ne
             "lon",
             [
                 (
-                    (0..ny).map(|j| lat0_deg + j as f64 * dlat_deg).collect(),
+                    line(ny, *lat0_deg, *dlat_deg),
                     "degrees_north",
                     "latitude",
                     "latitude",
                 ),
                 (
-                    (0..nx).map(|i| lon0_deg + i as f64 * dlon_deg).collect(),
+                    line(nx, *lon0_deg, *dlon_deg),
                     "degrees_east",
                     "longitude",
                     "longitude",
@@ -95,13 +99,13 @@ pub fn write_stream(path: &Path, topic: &str, msgs: &[Message]) -> Result<(), Ne
             "x",
             [
                 (
-                    (0..ny).map(|j| y0_m + j as f64 * dy_m).collect(),
+                    line(ny, *y0_m, *dy_m),
                     "m",
                     "projection_y_coordinate",
                     "northward distance from the projection origin",
                 ),
                 (
-                    (0..nx).map(|i| x0_m + i as f64 * dx_m).collect(),
+                    line(nx, *x0_m, *dx_m),
                     "m",
                     "projection_x_coordinate",
                     "eastward distance from the projection origin",

@@ -16,6 +16,40 @@ pub fn repo() -> PathBuf {
         .to_path_buf()
 }
 
+/// A fresh temporary folder named after `tag`, unique to this test process and call.
+pub fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(seaice_tests::unique_run_id(tag));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The default coupled scene with `replace` applied (pairs of exact strings), its data paths
+/// made absolute, written into `dir` as `name`.
+pub fn scene(dir: &Path, name: &str, replace: &[(&str, &str)]) -> PathBuf {
+    let repo = repo();
+    let mut text = std::fs::read_to_string(repo.join("scenes/liaodong-bay.toml"))
+        .unwrap()
+        .replace("\"../data/", &format!("\"{}/data/", repo.display()));
+    for (a, b) in replace {
+        assert!(text.contains(a), "the default scene holds {a:?}");
+        text = text.replace(a, b);
+    }
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// The `manifest.json` of a run folder.
+pub fn manifest(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap()
+}
+
+/// Every value of the f64 variable `name` of a NetCDF file.
+pub fn read_var(path: &Path, name: &str) -> Vec<f64> {
+    let mut r = netcdf3::FileReader::open(path).unwrap();
+    r.read_var_f64(name).unwrap()
+}
+
 /// Starts `seaice run <scene> --out <out>`.
 pub fn spawn_scene_run(scene: &Path, out: &Path) -> Proc {
     Proc::spawn(

@@ -578,6 +578,16 @@ struct IoxPublisher {
 }
 
 impl IoxPublisher {
+    /// Sends `bytes` as they are (the callers check them first).
+    fn send_bytes(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        self.send_with(bytes.len(), |buf| {
+            for (d, s) in buf.iter_mut().zip(bytes) {
+                d.write(*s);
+            }
+            Ok(bytes.len().min(buf.len()))
+        })
+    }
+
     /// Loans `len` bytes of shared memory, lets `write` fill all of them, sends and notifies.
     fn send_with(
         &mut self,
@@ -640,35 +650,16 @@ impl Publisher for IoxPublisher {
                 source,
             }
         })?;
-        timing::sending(|| {
-            self.send_with(bytes.len(), |buf| {
-                for (d, s) in buf.iter_mut().zip(bytes) {
-                    d.write(*s);
-                }
-                Ok(bytes.len().min(buf.len()))
-            })
-        })
+        timing::sending(|| self.send_bytes(bytes))
     }
     fn publish_diagnostics(&mut self, json: &str) -> Result<(), TransportError> {
         crate::diagnostics::check(&self.topic, json)?;
         let bytes = json.as_bytes();
-        timing::sending(|| {
-            self.send_with(bytes.len(), |buf| {
-                for (d, s) in buf.iter_mut().zip(bytes) {
-                    d.write(*s);
-                }
-                Ok(bytes.len().min(buf.len()))
-            })
-        })
+        timing::sending(|| self.send_bytes(bytes))
     }
     #[cfg(feature = "fault-injection")]
     fn publish_unchecked(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        self.send_with(bytes.len(), |buf| {
-            for (d, s) in buf.iter_mut().zip(bytes) {
-                d.write(*s);
-            }
-            Ok(bytes.len().min(buf.len()))
-        })
+        self.send_bytes(bytes)
     }
     fn subscriber_count(&mut self) -> Result<usize, TransportError> {
         // Connections to new subscribers are made on send or on this call.
