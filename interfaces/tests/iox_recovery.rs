@@ -2,9 +2,10 @@
 //! its dynamic configuration (a SIGKILL during start-up) is removed and created afresh by the
 //! next process that opens it, instead of failing with `HangsInCreation` for ever.
 //!
-//! The killed creator's leftovers are reproduced exactly from a real service of the same name:
-//! its finished (read-only) static configurations, back-dated past the creation timeout, either
-//! without any dynamic configuration or with a write-only (never initialised) one.
+//! The killed creator's leftovers are reproduced exactly from a real service of the same name,
+//! back-dated past the creation timeout: its finished (read-only) static configurations, either
+//! without any dynamic configuration or with a write-only (never initialised) one, or its
+//! unfinished (read-write) static configurations, empty or cut.
 
 use std::os::unix::fs::PermissionsExt;
 use std::time::{Duration, SystemTime};
@@ -84,9 +85,20 @@ fn works(run: &RunId, topic: &Topic) {
     assert_eq!(s.receive(Duration::from_secs(10)).unwrap(), msg);
 }
 
-/// A killed creator's leftovers: the finished static configurations of `topic`'s services,
-/// and, if `dynamic_unfinished`, their dynamic segments as write-only never-initialised ones.
-fn hung_service(tag: &str, dynamic_unfinished: bool) -> (RunId, Topic) {
+/// What a killed creator left of a service.
+#[derive(Clone, Copy)]
+enum Left {
+    /// Its finished static configurations, without any dynamic configuration.
+    NoDynamic,
+    /// Its finished static configurations and write-only, never-initialised dynamic segments.
+    UninitialisedDynamic,
+    /// Unfinished static configurations (owner read-write) holding the first `n` bytes of
+    /// their content: killed while writing it (0: before writing anything).
+    UnfinishedStatic(usize),
+}
+
+/// A killed creator's leftovers of `topic`'s services (publish-subscribe and event).
+fn hung_service(tag: &str, left: Left) -> (RunId, Topic) {
     let run = RunId::new(format!("iox-hung-{tag}-{}", std::process::id())).unwrap();
     let topic = Topic::new(&run, &ComponentName::ocean(), Stream::ToIce);
     let (dir, creation_timeout) = iox::service_directory();
@@ -108,9 +120,12 @@ fn hung_service(tag: &str, dynamic_unfinished: bool) -> (RunId, Topic) {
     assert!(configs_of(&dir, &topic).is_empty());
     let old = creation_timeout + Duration::from_secs(5);
     for (path, text) in &saved {
-        leave(path, text.as_bytes(), 0o400, old);
+        match left {
+            Left::UnfinishedStatic(n) => leave(path, &text.as_bytes()[..n], 0o600, old),
+            _ => leave(path, text.as_bytes(), 0o400, old),
+        }
     }
-    if dynamic_unfinished {
+    if let Left::UninitialisedDynamic = left {
         // Sized (so the start-up sweep of empty segments leaves them) but never initialised.
         for seg in &segments {
             leave(seg, &[0u8; 4096], 0o200, old);
@@ -121,12 +136,26 @@ fn hung_service(tag: &str, dynamic_unfinished: bool) -> (RunId, Topic) {
 
 #[test]
 fn a_service_left_without_its_dynamic_part_is_recreated() {
-    let (run, topic) = hung_service("none", false);
+    let (run, topic) = hung_service("none", Left::NoDynamic);
     works(&run, &topic);
 }
 
 #[test]
 fn a_service_left_with_a_never_initialised_dynamic_part_is_recreated() {
-    let (run, topic) = hung_service("uninit", true);
+    let (run, topic) = hung_service("uninit", Left::UninitialisedDynamic);
+    works(&run, &topic);
+}
+
+/// The case a CI run met: the creator was killed after creating its static configuration file
+/// and before writing its content, so nothing in the file names the service.
+#[test]
+fn a_service_left_with_an_empty_unfinished_static_part_is_recreated() {
+    let (run, topic) = hung_service("empty", Left::UnfinishedStatic(0));
+    works(&run, &topic);
+}
+
+#[test]
+fn a_service_left_with_a_half_written_static_part_is_recreated() {
+    let (run, topic) = hung_service("half", Left::UnfinishedStatic(40));
     works(&run, &topic);
 }

@@ -37,6 +37,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use iceoryx2::service::service_hash::ServiceHash;
 
 use super::{
     Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
@@ -265,15 +266,19 @@ impl IoxTransport {
     /// be using such a service (opening it needs both configurations), and a live creator
     /// finishes within the creation timeout, so the files of this service name and pattern
     /// older than that are removed; the caller then opens the service again once.
-    fn remove_hung_service(&self, name: &ServiceName, pattern: &str, topic: &Topic) {
+    fn remove_hung_service(&self, name: &ServiceName, pattern: MessagingPattern, topic: &Topic) {
         use std::os::unix::fs::PermissionsExt;
         tracing::warn!("{topic}: the service's creator died during its creation; removing it");
         let g = &self.node.config().global;
         let dir = std::path::PathBuf::from(g.service_dir().to_string());
         let suffix = g.service.static_config_storage_suffix.to_string();
         let dynamic_suffix = g.service.dynamic_config_storage_suffix.to_string();
-        let name_line = format!("service_name = \"{}\"", name.as_str());
-        let pattern_line = format!("[messaging_pattern.{pattern}]");
+        // The file is named after the service's hash (of its name and messaging pattern): a
+        // creator killed before it wrote the content leaves an empty or partial file, so the
+        // name is what identifies it.
+        let hash = ServiceHash::new::<
+            <ipc_threadsafe::Service as iceoryx2::service::Service>::ServiceNameHasher,
+        >(name, pattern);
         let Ok(entries) = std::fs::read_dir(&dir) else {
             return;
         };
@@ -284,7 +289,8 @@ impl IoxTransport {
         };
         for entry in entries.flatten() {
             let path = entry.path();
-            if !path.to_string_lossy().ends_with(&suffix) {
+            let file_name = entry.file_name().to_string_lossy().into_owned();
+            if !(file_name.ends_with(&suffix) && file_name.contains(hash.as_str())) {
                 continue;
             }
             // Age, mode and content from one open file, and the same file still at the path
@@ -297,12 +303,6 @@ impl IoxTransport {
             if !(meta.is_file() && older_than(&meta, g.creation_timeout)) {
                 continue;
             }
-            let mut text = String::new();
-            if std::io::Read::read_to_string(&mut file, &mut text).is_err()
-                || !(text.lines().any(|l| l == name_line) && text.contains(&pattern_line))
-            {
-                continue;
-            }
             let same_file = || {
                 std::fs::metadata(&path).is_ok_and(|now| {
                     use std::os::unix::fs::MetadataExt;
@@ -313,6 +313,11 @@ impl IoxTransport {
                 if same_file() {
                     remove(&path, "unfinished configuration of the hung service");
                 }
+                continue;
+            }
+            // A finished configuration is whole: it names the dynamic part.
+            let mut text = String::new();
+            if std::io::Read::read_to_string(&mut file, &mut text).is_err() {
                 continue;
             }
             let Some(id) = unique_service_id(&text) else {
@@ -378,7 +383,7 @@ impl IoxTransport {
             Err(PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
                 PublishSubscribeOpenError::HangsInCreation,
             )) => {
-                self.remove_hung_service(&name, "PublishSubscribe", topic);
+                self.remove_hung_service(&name, MessagingPattern::PublishSubscribe, topic);
                 open()
             }
             other => other,
@@ -407,7 +412,7 @@ impl IoxTransport {
         };
         match open() {
             Err(EventOpenOrCreateError::EventOpenError(EventOpenError::HangsInCreation)) => {
-                self.remove_hung_service(&name, "Event", topic);
+                self.remove_hung_service(&name, MessagingPattern::Event, topic);
                 open()
             }
             other => other,
