@@ -344,6 +344,22 @@ fn the_feedback_to_the_ocean_holds_the_particles_fresh_water_to_round_off() {
         (fw - given).abs() < 1e-9 * given,
         "grid {fw} kg vs particles {given} kg"
     );
+    // The next interval's feedback holds that interval's exchange only: the particles that left
+    // in the first were fed back with it (they used to be counted again in every later one).
+    // All 36 melted out, so nothing is left to give fresh water.
+    assert!(
+        m.particles.is_empty(),
+        "{} particles left",
+        m.particles.len()
+    );
+    let first = given;
+    m.step(&hot, NIGHT + span, NIGHT + 2.0 * span).unwrap();
+    let fb = feedback(&m, &hot, Role::Ocean, &g, span);
+    let fw = grid_total(&fb, "fw_flux", g.cell_area, span);
+    assert!(
+        fw.abs() < 1e-9 * first,
+        "second interval: grid {fw} kg from an empty box (the first gave {first} kg)"
+    );
 }
 
 #[test]

@@ -332,6 +332,8 @@ impl IceModel {
         self.diag
             .iter_mut()
             .for_each(|d| *d = ParticleDiag::default());
+        // Those that left in the previous interval were fed back with it.
+        self.departed.clear();
         for n in 0..steps {
             let t = t0 + n as f64 * dt;
             if thermo_on && n % per_thermo == 0 {
