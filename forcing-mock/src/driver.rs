@@ -56,6 +56,18 @@ pub enum DriverError {
         /// This process.
         producer: ComponentName,
     },
+    /// The ice starts at another step than this process.
+    #[error(
+        "the ice's handshake starts at step {ice}; {producer} starts at step {ours} (a restarted ice continues from its checkpoint's step: start this process at that step)"
+    )]
+    FirstStep {
+        /// The ice's first step.
+        ice: u64,
+        /// Ours.
+        ours: u64,
+        /// This process.
+        producer: ComponentName,
+    },
     /// The ice died.
     #[error("the ice process is gone (waiting for {waiting_for})")]
     IceGone {
@@ -126,8 +138,12 @@ pub struct ForcingPlan {
     pub start_time_s: f64,
     /// Coupling interval, s.
     pub interval_s: f64,
-    /// Number of coupling steps.
+    /// Number of coupling steps of the run (the last is `steps - 1`).
     pub steps: u64,
+    /// The first step this process exchanges: 0, or the step a restarted ice continues from
+    /// (its checkpoint's). Steps keep their numbers and model times; every handshake's header
+    /// carries its sender's first step.
+    pub first_step: u64,
     /// Longest wait for any single message.
     pub timeout: Duration,
     /// A recorder subscribes to the run: wait for it on every stream before the first message,
@@ -290,7 +306,10 @@ pub fn run_forcing_process(
         control: t.publisher(&Topic::new(&run, &me, Stream::Control))?,
         diagnostics: t.publisher(&Topic::new(&run, &me, Stream::Diagnostics))?,
     };
-    let mut at = (0, plan.start_time_s);
+    let mut at = (
+        plan.first_step,
+        plan.start_time_s + plan.first_step as f64 * plan.interval_s,
+    );
     let result = forcing_loop(t, &mut ports, plan, provides, land, fields, &mut at);
     if let Err(e) = &result
         && e.tells_ice()
@@ -348,11 +367,15 @@ fn forcing_loop(
         .filter(|q| !q.optional)
         .map(FieldSpec::of)
         .collect();
+    let schedule = Schedule {
+        start_s: plan.start_time_s,
+        interval_s: plan.interval_s,
+    };
     let hs = Message::new(
         &run,
         &me,
-        0,
-        plan.start_time_s,
+        plan.first_step,
+        schedule.time_of(plan.first_step),
         Body::Handshake(Handshake {
             provides: provides.clone(),
             needs,
@@ -385,6 +408,13 @@ fn forcing_loop(
     let what = || "the ice's handshake".to_owned();
     let theirs = receive_from(t, &ice, &what, &mut *ports.ice_handshake, plan.timeout)
         .map_err(|e| DriverError::waiting(e, &me, what()))?;
+    if theirs.header.step != plan.first_step {
+        return Err(DriverError::FirstStep {
+            ice: theirs.header.step,
+            ours: plan.first_step,
+            producer: me.clone(),
+        });
+    }
     let Body::Handshake(theirs) = theirs.body else {
         unreachable!("decode_for checks the stream")
     };
@@ -404,10 +434,6 @@ fn forcing_loop(
             producer: me.clone(),
         });
     }
-    let schedule = Schedule {
-        start_s: plan.start_time_s,
-        interval_s: plan.interval_s,
-    };
     // The ice projects its feedback onto this process's own grid.
     let feedback_grid: &Grid = &plan.grid;
     let feedback_topic = ports.feedback.topic().to_string();
@@ -415,7 +441,7 @@ fn forcing_loop(
     let mut fingerprint = 0.0;
     let mut budget = FeedbackBudget::default();
     let mut previous: Option<FieldSet> = None;
-    for step in 0..plan.steps {
+    for step in plan.first_step..plan.steps {
         let t_k = schedule.time_of(step);
         *at = (step, t_k);
         let clock = std::time::Instant::now();
@@ -514,7 +540,7 @@ fn forcing_loop(
         }
     }
     Ok(ForcingSummary {
-        steps: plan.steps,
+        steps: plan.steps.saturating_sub(plan.first_step),
         feedback_fingerprint: fingerprint,
         budget,
     })

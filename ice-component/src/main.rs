@@ -151,6 +151,12 @@ enum Cmd {
         /// outputs).
         #[arg(long)]
         no_record: bool,
+        /// Continue a coupled run from a checkpoint (`DIR/checkpoints/step-NNNNNN.ckpt`, written
+        /// every `[coupling] checkpoint_every` steps) of the same scene: the ice takes up its
+        /// state, the ocean and the atmosphere start at its step; the outputs are those of an
+        /// uninterrupted run.
+        #[arg(long)]
+        restart: Option<PathBuf>,
         #[command(flatten)]
         bus: Bus,
     },
@@ -190,6 +196,9 @@ enum Cmd {
         /// Exit with status 1 if the new feedback differs from the recorded one.
         #[arg(long)]
         strict: bool,
+        /// Start the ice from a checkpoint of the recorded run and replay from its step.
+        #[arg(long)]
+        restart: Option<PathBuf>,
         #[command(flatten)]
         bus: Bus,
     },
@@ -234,6 +243,9 @@ enum Cmd {
         /// before the first message, and stay until it has left.
         #[arg(long)]
         recorded: bool,
+        /// Continue from a checkpoint of this scene (its peers must start at its step).
+        #[arg(long)]
+        restart: Option<PathBuf>,
         #[command(flatten)]
         bus: Bus,
     },
@@ -250,6 +262,10 @@ enum Cmd {
         /// before the first message, and stay until it has left.
         #[arg(long)]
         recorded: bool,
+        /// The first coupling step to exchange (default 0): the step of the checkpoint a
+        /// restarted ice continues from.
+        #[arg(long, default_value_t = 0)]
+        start_step: u64,
         #[command(flatten)]
         bus: Bus,
     },
@@ -266,6 +282,10 @@ enum Cmd {
         /// before the first message, and stay until it has left.
         #[arg(long)]
         recorded: bool,
+        /// The first coupling step to exchange (default 0): the step of the checkpoint a
+        /// restarted ice continues from.
+        #[arg(long, default_value_t = 0)]
+        start_step: u64,
         #[command(flatten)]
         bus: Bus,
     },
@@ -291,6 +311,7 @@ fn main() -> Result<()> {
             force,
             steps,
             no_record,
+            restart,
             bus,
         } => {
             let out = OutChoice { dir: out, force };
@@ -307,6 +328,9 @@ fn main() -> Result<()> {
                 if no_record {
                     given.push("--no-record");
                 }
+                if restart.is_some() {
+                    given.push("--restart");
+                }
                 if !given.is_empty() {
                     bail!(
                         "{} appl{} to coupled runs; {} ({kind} scene) runs without a bus (remove {})",
@@ -319,7 +343,14 @@ fn main() -> Result<()> {
                 return run_scene(&scene, &out);
             }
             let path = scene.unwrap_or_else(default_scene);
-            launch(&path, &bus.choice()?, &out, steps, !no_record)
+            launch(
+                &path,
+                &bus.choice()?,
+                &out,
+                steps,
+                !no_record,
+                restart.as_deref(),
+            )
         }
         Cmd::Record {
             out,
@@ -334,6 +365,7 @@ fn main() -> Result<()> {
             scene,
             no_compare,
             strict,
+            restart,
             bus,
         } => {
             let mut choice = bus.choice()?;
@@ -346,6 +378,7 @@ fn main() -> Result<()> {
                     scene,
                     compare: !no_compare,
                     strict,
+                    restart,
                 },
                 &choice,
                 &OutChoice { dir: out, force },
@@ -364,29 +397,40 @@ fn main() -> Result<()> {
             force,
             steps,
             recorded,
+            restart,
             bus,
         } => run_ice_role(
             &scene,
             &bus.choice_recorded(recorded)?,
             &OutChoice { dir: out, force },
             steps,
+            restart.as_deref(),
         ),
         Cmd::Ocean {
             scene,
             steps,
             recorded,
+            start_step,
             bus,
-        } => run_role(Role::Ocean, &scene, &bus.choice_recorded(recorded)?, steps),
+        } => run_role(
+            Role::Ocean,
+            &scene,
+            &bus.choice_recorded(recorded)?,
+            steps,
+            start_step,
+        ),
         Cmd::Atmosphere {
             scene,
             steps,
             recorded,
+            start_step,
             bus,
         } => run_role(
             Role::Atmosphere,
             &scene,
             &bus.choice_recorded(recorded)?,
             steps,
+            start_step,
         ),
     }
 }

@@ -155,6 +155,21 @@ pub struct Dynamics {
     acc_scratch: Vec<[f64; 2]>,
 }
 
+/// The dynamics' part of a model state ([`Dynamics::state`]).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct DynamicsState {
+    /// The neighbour pairs.
+    pub pairs: PairList,
+    /// Rebuilds so far.
+    pub rebuilds: usize,
+    /// Drift since the pairs were built.
+    pub drift: Option<Drift>,
+    /// A rebuild is due.
+    pub rebuild: bool,
+    /// Particle volumes m/M, m².
+    pub vol: Vec<f64>,
+}
+
 impl std::fmt::Debug for Dynamics {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Dynamics")
@@ -287,6 +302,29 @@ impl Dynamics {
     /// Times the neighbour list was rebuilt (rather than re-evaluated).
     pub fn rebuilds(&self) -> usize {
         self.rebuilds
+    }
+
+    /// What the next steps depend on besides the particles (for a checkpoint): the pair list
+    /// as it stands (its pairs, order and skin decide the sums' bits), the drift the last
+    /// integration measured, a pending rebuild, and the particle volumes of the last density
+    /// stage. The other arrays are work space, written before they are read.
+    pub fn state(&self) -> DynamicsState {
+        DynamicsState {
+            pairs: self.pairs.clone(),
+            rebuilds: self.rebuilds,
+            drift: self.drift,
+            rebuild: self.rebuild,
+            vol: self.vol.clone(),
+        }
+    }
+
+    /// Takes up a state from [`Dynamics::state`].
+    pub fn restore(&mut self, s: DynamicsState) {
+        self.pairs = s.pairs;
+        self.rebuilds = s.rebuilds;
+        self.drift = s.drift;
+        self.rebuild = s.rebuild;
+        self.vol = s.vol;
     }
 
     /// Stage 2: mass density, concentration and thickness, smoothing length, particle volumes.

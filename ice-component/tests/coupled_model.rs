@@ -467,3 +467,78 @@ fn the_sph_and_the_columns_share_one_ice_density() {
         "{e}"
     );
 }
+
+/// A model's state put into a fresh model of the same set-up steps on to the same bits as the
+/// original (the basis of checkpoints): a moving, growing pack whose pair list is mid-life
+/// (carried over, not rebuilt), with frazil at the open nodes. A state that
+/// does not fit is refused, naming the array, and leaves the model as it was.
+#[test]
+fn a_restored_state_steps_to_the_same_bits_and_a_misfit_is_refused() {
+    let setup = || {
+        let mut m = ice_box(0.2, LatentHeat::Enthalpy);
+        m.settings.dynamics = true;
+        m.settings.dt_s = 60.0;
+        m
+    };
+    let mut f = cold_box_forcing(None);
+    f.atmosphere.wind_u = uniform(8.0);
+    f.atmosphere.wind_v = uniform(-3.0);
+    f.seal();
+    let mut a = setup();
+    a.step(&f, NIGHT, NIGHT + 3600.0).unwrap();
+    let saved = a.state();
+    let mut b = setup();
+    b.restore(saved.clone()).unwrap();
+    let (ra, rb) = (
+        a.step(&f, NIGHT + 3600.0, NIGHT + 7200.0).unwrap(),
+        b.step(&f, NIGHT + 3600.0, NIGHT + 7200.0).unwrap(),
+    );
+    assert_eq!(ra, rb);
+    let bits = |m: &IceModel| -> Vec<u64> {
+        let p = &m.particles;
+        [
+            &p.x,
+            &p.y,
+            &p.u,
+            &p.v,
+            &p.mass,
+            &p.thickness,
+            &p.sml,
+            &p.dens,
+        ]
+        .iter()
+        .flat_map(|v| v.iter().map(|x| x.to_bits()))
+        .chain(
+            m.columns
+                .iter()
+                .flat_map(|c| c.t.iter().map(|t| t.to_bits())),
+        )
+        .chain(m.nodes.pool.iter().map(|x| x.to_bits()))
+        .collect()
+    };
+    assert!(a.particles.len() > 30);
+    assert!(
+        bits(&a) == bits(&b),
+        "the restored model steps to other bits"
+    );
+    assert_eq!(a.particles.id, b.particles.id);
+    assert_eq!(a.dynamics.rebuilds(), b.dynamics.rebuilds());
+    let mut misfit = saved.clone();
+    misfit.columns.pop();
+    let mut d = setup();
+    let before = d.particles.clone();
+    let e = d.restore(misfit).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "the saved model state does not fit this model: columns is {}, expected {}",
+            saved.particles.len() - 1,
+            saved.particles.len()
+        )
+    );
+    assert_eq!(d.particles, before);
+    let mut pool = saved;
+    pool.pool.push(0.0);
+    let e = d.restore(pool).unwrap_err();
+    assert_eq!(e.what, "pool");
+}

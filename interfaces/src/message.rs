@@ -24,7 +24,8 @@ pub struct Header {
     pub run: RunId,
     /// The component that produced it.
     pub producer: ComponentName,
-    /// Coupling step index k (0 for the handshake).
+    /// Coupling step index k; for a handshake, the first step its sender exchanges (0 in a
+    /// fresh run, K when continuing from a checkpoint of step K).
     pub step: u64,
     /// Model time t_k, seconds since 1970-01-01T00:00:00 UTC (an f64: exact for whole seconds).
     pub model_time_s: f64,

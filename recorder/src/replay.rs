@@ -36,8 +36,11 @@ pub struct RecordedPeer {
     pub name: ComponentName,
     /// Its handshake, as recorded.
     pub handshake: Vec<u8>,
-    /// Its forcing of steps 0, 1, ..., as recorded (complete steps only).
+    /// Its forcing of steps `first_step`, `first_step` + 1, ..., as recorded (complete steps
+    /// only).
     pub forcing: Vec<Vec<u8>>,
+    /// The step its handshake starts at (0, or the step of a restarted run).
+    pub first_step: u64,
     /// Its `Finish`, if recorded.
     pub finish: Option<Vec<u8>>,
 }
@@ -51,7 +54,11 @@ pub struct ReplayPlan {
     pub peers: Vec<RecordedPeer>,
     /// The ice's recorded feedback: (stream, step) → message.
     pub feedback: BTreeMap<(Stream, u64), Message>,
-    /// Steps every peer's forcing is complete for (the new ice runs this many).
+    /// The first step played (0, unless the recorded run was restarted or
+    /// [`ReplayPlan::start_at`] moved it).
+    pub first_step: u64,
+    /// Steps every peer's forcing is complete for, counted from step 0 (the last played is
+    /// `steps - 1`).
     pub steps: u64,
     /// Steps the recorded run was to run (the handshakes' schedule).
     pub scheduled_steps: u64,
@@ -141,21 +148,26 @@ impl ReplayPlan {
                     name: topic.producer.clone(),
                     handshake: Vec::new(),
                     forcing: Vec::new(),
+                    first_step: 0,
                     finish: None,
                 });
             match (&msg.body, topic.stream) {
-                (Body::Handshake(_), _) => p.handshake = r.data.clone(),
+                (Body::Handshake(_), _) => {
+                    p.handshake = r.data.clone();
+                    p.first_step = msg.header.step;
+                }
                 (Body::Control(Control::Finish), _) => p.finish = Some(r.data.clone()),
                 (Body::Control(Control::Abort { reason }), _) => {
                     aborted.get_or_insert_with(|| format!("the {}: {reason}", topic.producer));
                 }
                 (_, Stream::ToIce) => {
-                    if msg.header.step != p.forcing.len() as u64 {
+                    let expected = p.first_step + p.forcing.len() as u64;
+                    if msg.header.step != expected {
                         return Err(ReplayError::Incomplete(format!(
                             "the {}'s forcing of step {} follows its step {} (a gap or a repeat)",
                             topic.producer,
                             msg.header.step,
-                            p.forcing.len() as i64 - 1
+                            expected as i64 - 1
                         )));
                     }
                     p.forcing.push(r.data.clone());
@@ -192,16 +204,25 @@ impl ReplayPlan {
                 )));
             }
         }
-        let steps = sorted
-            .iter()
-            .map(|p| p.forcing.len() as u64)
-            .min()
-            .unwrap_or(0);
+        let first_step = sorted[0].first_step;
+        if let Some(p) = sorted.iter().find(|p| p.first_step != first_step) {
+            return Err(ReplayError::Incomplete(format!(
+                "the {} starts at step {} and the {} at step {first_step}",
+                p.name, p.first_step, sorted[0].name
+            )));
+        }
+        let steps = first_step
+            + sorted
+                .iter()
+                .map(|p| p.forcing.len() as u64)
+                .min()
+                .unwrap_or(0);
         let scheduled_steps = ((end_s - start_s) / interval_s).round() as u64;
         Ok(Self {
             run,
             peers: sorted,
             feedback,
+            first_step,
             steps,
             scheduled_steps,
             start_s,
@@ -240,9 +261,37 @@ impl ReplayPlan {
         Ok(())
     }
 
+    /// Plays from step `k` on (for an ice restarted from a checkpoint taken there): the forcing
+    /// before it is dropped and each peer's handshake says it starts at `k`. Fails if `k` is
+    /// not among the recorded complete steps.
+    pub fn start_at(&mut self, k: u64) -> Result<(), ReplayError> {
+        if k < self.first_step || k >= self.steps {
+            return Err(ReplayError::Incomplete(format!(
+                "it holds the complete steps {} to {}, not step {k}",
+                self.first_step,
+                self.steps as i64 - 1
+            )));
+        }
+        let time = self.start_s + k as f64 * self.interval_s;
+        for p in &mut self.peers {
+            let mut m =
+                codec::decode(&p.handshake).map_err(|e| ReplayError::Incomplete(e.to_string()))?;
+            m.header.step = k;
+            m.header.model_time_s = time;
+            p.handshake =
+                codec::encode_to_vec(&m).map_err(|e| ReplayError::Incomplete(e.to_string()))?;
+            p.forcing.drain(..(k - p.first_step) as usize);
+            p.first_step = k;
+        }
+        self.first_step = k;
+        Ok(())
+    }
+
     /// Whether the recorded run is whole: every scheduled step and every peer's `Finish`.
     pub fn is_whole(&self) -> bool {
-        self.steps == self.scheduled_steps && self.peers.iter().all(|p| p.finish.is_some())
+        self.first_step == 0
+            && self.steps == self.scheduled_steps
+            && self.peers.iter().all(|p| p.finish.is_some())
     }
 }
 
@@ -406,7 +455,10 @@ pub fn replay(
             t,
         });
     }
-    let mut at = (0u64, plan.start_s);
+    let mut at = (
+        plan.first_step,
+        plan.start_s + plan.first_step as f64 * plan.interval_s,
+    );
     let result = replay_loop(plan, &mut ports, timeout, &mut at);
     if let Err(e) = &result
         && !matches!(e, ReplayError::IceAborted(_))
@@ -440,10 +492,11 @@ fn replay_loop(
         let what = || "the ice's handshake".to_owned();
         receive_from(&mut *p.t, &ice, &what, &mut *p.ice_handshake, timeout)?;
     }
-    for k in 0..plan.steps {
+    for k in plan.first_step..plan.steps {
         *at = (k, plan.start_s + k as f64 * plan.interval_s);
         for p in ports.iter_mut() {
-            p.data.publish_encoded(&p.rec.forcing[k as usize])?;
+            p.data
+                .publish_encoded(&p.rec.forcing[(k - plan.first_step) as usize])?;
         }
         for p in ports.iter_mut() {
             let what = || format!("the ice's feedback of step {k}");
@@ -493,7 +546,7 @@ fn replay_loop(
                 }
             }
         }
-        summary.steps = k + 1;
+        summary.steps = k + 1 - plan.first_step;
     }
     *at = (
         plan.steps,

@@ -16,11 +16,12 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use interfaces::{Backend, ComponentName};
 
+use super::checkpoint::{CHECKPOINTS, Checkpoint, OutputsState};
 use super::coupled::BusChoice;
 use super::outdir::{Manifest, RunOutput};
 use super::scene_run::{OutChoice, finish, mark_failed};
 use super::supervise::{Supervised, watch};
-use crate::coupling::coupled_loop::{CoupledSummary, Observer, run_coupled_ice};
+use crate::coupling::coupled_loop::{CoupledSummary, CouplingOptions, Observer, run_coupled_ice};
 use crate::coupling::peers::{Role, needs};
 use crate::driver::column::Record;
 use crate::model::{Forcing, IceModel, IntervalReport};
@@ -86,15 +87,22 @@ pub fn free_port() -> Result<u16> {
 
 /// `seaice run [SCENE]` for a coupled scene (or the default): every role it needs as its own
 /// process (or thread, in-process), supervised; with `record`, also the recorder, which writes
-/// every message of the run into `run.mcap` beside the outputs.
+/// every message of the run into `run.mcap` beside the outputs. With `restart`, the ice
+/// continues from that checkpoint and the forcing roles start at its step.
 pub fn launch(
     path: &Path,
     bus: &BusChoice,
     out: &OutChoice,
     steps: Option<u64>,
     record: bool,
+    restart: Option<&Path>,
 ) -> Result<()> {
     let scene = load(path, steps)?;
+    // Checked here too, so a wrong checkpoint stops the run before any process starts.
+    let first_step = match restart {
+        Some(r) => read_restart(r, path, &scene)?.step,
+        None => 0,
+    };
     let bus = &BusChoice {
         recorded: record,
         ..bus.clone()
@@ -102,12 +110,17 @@ pub fn launch(
     let peers = needs(&scene.settings);
     let out_dir = out.dir.clone().unwrap_or_else(|| fresh_out(path));
     eprintln!(
-        "seaice run: {} — run id {}, transport {}, {} coupling steps of {} s, roles: ice{}{}; outputs in {}",
+        "seaice run: {} — run id {}, transport {}, {} coupling steps of {} s{}, roles: ice{}{}; outputs in {}",
         scene.name,
         bus.run,
         bus.transport.as_str(),
         scene.steps(),
         scene.coupling_interval_s,
+        if first_step > 0 {
+            format!(" (restarting at step {first_step})")
+        } else {
+            String::new()
+        },
         peers
             .iter()
             .map(|p| format!(", {}", p.role.subcommand()))
@@ -119,7 +132,9 @@ pub fn launch(
         .with_context(|| format!("locating the scene {}", path.display()))?;
     let recording = out_dir.join(super::outdir::RECORDING);
     if bus.transport == Backend::InProcess {
-        let r = launch_threads(&scene_arg, bus, &out_dir, out.force, steps, &peers);
+        let r = launch_threads(
+            &scene_arg, bus, &out_dir, out.force, steps, &peers, restart, first_step,
+        );
         return list_recording(record, &out_dir, &recording, r);
     }
     let exe = std::env::current_exe().context("locating the seaice executable")?;
@@ -144,12 +159,18 @@ pub fn launch(
         if record && role != "record" {
             v.push("--recorded".into());
         }
+        if first_step > 0 && role != "record" && role != "ice" {
+            v.extend(["--start-step".into(), first_step.to_string().into()]);
+        }
         v
     };
     let mut recorder_args = common("record");
     recorder_args.extend([OsString::from("--out"), recording.clone().into_os_string()]);
     let mut ice_args = common("ice");
     ice_args.extend([OsString::from("--out"), out_dir.clone().into_os_string()]);
+    if let Some(r) = restart {
+        ice_args.extend([OsString::from("--restart"), r.as_os_str().to_owned()]);
+    }
     if out.force {
         ice_args.push("--force".into());
     }
@@ -225,6 +246,7 @@ fn list_recording(record: bool, out_dir: &Path, recording: &Path, run: Result<()
 }
 
 /// The roles as threads of this process on the in-process bus.
+#[allow(clippy::too_many_arguments)] // the launcher's choices, passed on
 fn launch_threads(
     scene: &Path,
     bus: &BusChoice,
@@ -232,6 +254,8 @@ fn launch_threads(
     force: bool,
     steps: Option<u64>,
     peers: &[crate::coupling::peers::PeerNeed],
+    restart: Option<&Path>,
+    first_step: u64,
 ) -> Result<()> {
     interfaces::signals::install();
     let t0 = Instant::now();
@@ -256,7 +280,9 @@ fn launch_threads(
             let (role, scene, bus) = (p.role, scene.to_path_buf(), bus.clone());
             std::thread::Builder::new()
                 .name(role.subcommand().into())
-                .spawn(move || super::forcing_roles::run_role(role, &scene, &bus, steps))
+                .spawn(move || {
+                    super::forcing_roles::run_role(role, &scene, &bus, steps, first_step)
+                })
                 .context("starting a role thread")
         })
         .collect::<Result<_>>()?;
@@ -268,6 +294,7 @@ fn launch_threads(
             force,
         },
         steps,
+        restart,
     );
     let mut first_err = ice.err();
     for (h, p) in handles.into_iter().zip(peers) {
@@ -334,9 +361,70 @@ struct Outputs<'a> {
     substeps: usize,
     new_particles: usize,
     particles: usize,
+    /// Where and how often to write checkpoints, and the scene's hash they carry.
+    checkpoints: Option<Checkpoints>,
+}
+
+/// The checkpoint cadence of a run.
+struct Checkpoints {
+    dir: PathBuf,
+    every: u64,
+    scene_hash: String,
 }
 
 impl Outputs<'_> {
+    /// What has been collected, for a checkpoint.
+    fn state(&self) -> OutputsState {
+        OutputsState {
+            snaps: self.snaps.clone(),
+            station: self.station.clone(),
+            reached_s: self.reached_s,
+            worst_energy: self.worst_energy,
+            worst_mass: self.worst_mass,
+            substeps: self.substeps,
+            new_particles: self.new_particles,
+            particles: self.particles,
+        }
+    }
+
+    /// Takes up what a checkpoint collected.
+    fn restore(&mut self, s: OutputsState) {
+        self.snaps = s.snaps;
+        self.station = s.station;
+        self.reached_s = s.reached_s;
+        self.worst_energy = s.worst_energy;
+        self.worst_mass = s.worst_mass;
+        self.substeps = s.substeps;
+        self.new_particles = s.new_particles;
+        self.particles = s.particles;
+    }
+
+    /// After step `k`: the checkpoint that continues from step k + 1, when due (never after
+    /// the last step: nothing would be left to continue).
+    fn checkpoint(&self, model: &IceModel, k: u64, t1: f64) -> Result<(), String> {
+        let Some(c) = &self.checkpoints else {
+            return Ok(());
+        };
+        let next = k + 1;
+        if !next.is_multiple_of(c.every) || next >= self.scene.steps() {
+            return Ok(());
+        }
+        let ck = Checkpoint {
+            version: super::checkpoint::VERSION.to_owned(),
+            scene: self.scene.path.display().to_string(),
+            scene_hash: c.scene_hash.clone(),
+            step: next,
+            time_s: t1,
+            model: model.state(),
+            outputs: self.state(),
+        };
+        let path = super::checkpoint::write(&c.dir, &ck).map_err(|e| e.to_string())?;
+        tracing::info!(
+            "ice: checkpoint {} (continues from step {next})",
+            path.display()
+        );
+        Ok(())
+    }
     /// The station's record: the column of the particle nearest the station.
     fn station_record(&self, model: &IceModel, t: f64) -> Option<Record> {
         let st = self.scene.station.as_ref()?;
@@ -408,6 +496,7 @@ impl Observer for Outputs<'_> {
         if let Some(r) = self.station_record(model, t1) {
             self.station.push(r);
         }
+        self.checkpoint(model, k, t1)?;
         let rate = since / 3600.0 / self.wall.elapsed().as_secs_f64().max(1e-9);
         self.bar.set_position(k + 1);
         self.bar.set_message(format!(
@@ -635,16 +724,58 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
     }
 }
 
-/// `seaice ice --scene SCENE`: the ice of a coupled scene, its outputs in `out`.
+/// The checkpoint at `restart`, checked against the scene at `path` (its text hash) and its
+/// steps.
+pub fn read_restart(restart: &Path, path: &Path, scene: &CoupledScene) -> Result<Checkpoint> {
+    let ck = super::checkpoint::read(restart)?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading the scene {}", path.display()))?;
+    super::checkpoint::check_fits(
+        &ck,
+        restart,
+        path,
+        &super::record::scene_hash(&text),
+        scene.steps(),
+    )?;
+    Ok(ck)
+}
+
+/// `seaice ice --scene SCENE [--restart CHECKPOINT]`: the ice of a coupled scene, its outputs
+/// in `out`; from a checkpoint, it continues from the checkpoint's step.
 pub fn run_ice_role(
     path: &Path,
     bus: &BusChoice,
     out: &OutChoice,
     steps: Option<u64>,
+    restart: Option<&Path>,
 ) -> Result<()> {
     let scene = load(path, steps)?;
     let mut model = build_model(&scene)?;
     let dir = out.dir.clone().unwrap_or_else(|| fresh_out(path));
+    // Read (and checked) before the output folder is made: --force may empty it.
+    let restart = match restart {
+        Some(r) => {
+            let ck = read_restart(r, path, &scene)?;
+            let within = |p: &Path| std::fs::canonicalize(p).ok();
+            if out.force
+                && let (Some(ck_dir), Some(out_dir)) = (within(r), within(&dir))
+                && ck_dir.starts_with(out_dir.join(CHECKPOINTS))
+            {
+                bail!(
+                    "--restart {} lies in the output folder {} that --force would empty: restart into another folder (--out)",
+                    r.display(),
+                    dir.display()
+                );
+            }
+            model.restore(ck.model).with_context(|| {
+                format!("{} does not fit the scene {}", r.display(), path.display())
+            })?;
+            Some((r.to_path_buf(), ck.step, ck.time_s, ck.outputs))
+        }
+        None => None,
+    };
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading the scene {}", path.display()))?;
     let mut output = RunOutput::create(
         &dir,
         out.force,
@@ -678,14 +809,35 @@ pub fn run_ice_role(
         substeps: 0,
         new_particles: 0,
         particles: 0,
+        checkpoints: scene.checkpoint_every.map(|every| Checkpoints {
+            dir: dir.join(CHECKPOINTS),
+            every,
+            scene_hash: super::record::scene_hash(&text),
+        }),
     };
+    let mut first_step = 0;
+    let mut restarted_from = None;
+    if let Some((r, step, time_s, outputs)) = restart {
+        obs.restore(outputs);
+        first_step = step;
+        obs.bar.set_position(first_step);
+        eprintln!(
+            "ice: restarting from {} at step {step} ({})",
+            r.display(),
+            format_utc(time_s)
+        );
+        restarted_from = Some(format!("{} (step {step})", r.display()));
+    }
     let result = run_coupled_ice(
         t.as_mut(),
         &scene,
         &mut model,
         &mut obs,
-        bus.timeout,
-        bus.recorded,
+        CouplingOptions {
+            timeout: bus.timeout,
+            recorded: bus.recorded,
+            first_step,
+        },
     );
     obs.bar.finish_and_clear();
     if let Err(e) = &result {
@@ -699,6 +851,7 @@ pub fn run_ice_role(
         Err(e) => return Err(mark_failed(output, scene.start_s, e)),
     };
     let written = output.commit(&staged)?;
+    output.note_checkpoints(restarted_from);
     let out_s = clock.elapsed().as_secs_f64();
     let wall_s = wall.elapsed().as_secs_f64();
     let reason = match &result {

@@ -114,9 +114,24 @@ pub fn validate_peers(scene: &CoupledScene) -> Result<()> {
     Ok(())
 }
 
-/// Runs one forcing role of the scene at `path` until the end (or the first `steps` steps).
-pub fn run_role(role: Role, path: &Path, bus: &BusChoice, steps: Option<u64>) -> Result<()> {
+/// Runs one forcing role of the scene at `path` from `first_step` (0, or the step a restarted
+/// ice continues from) until the end (or the first `steps` steps).
+pub fn run_role(
+    role: Role,
+    path: &Path,
+    bus: &BusChoice,
+    steps: Option<u64>,
+    first_step: u64,
+) -> Result<()> {
     let scene = load(path, steps)?;
+    if first_step >= scene.steps() {
+        anyhow::bail!(
+            "--start-step {first_step}: the scene {} runs {} coupling steps (0 to {})",
+            path.display(),
+            scene.steps(),
+            scene.steps().saturating_sub(1)
+        );
+    }
     validate_peers(&scene)?;
     let grid = grid_of(&scene, role)?;
     let plan = ForcingPlan {
@@ -126,6 +141,7 @@ pub fn run_role(role: Role, path: &Path, bus: &BusChoice, steps: Option<u64>) ->
         start_time_s: scene.start_s,
         interval_s: scene.coupling_interval_s,
         steps: scene.steps(),
+        first_step,
         timeout: bus.timeout,
         recorded: bus.recorded,
     };

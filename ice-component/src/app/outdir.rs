@@ -23,6 +23,9 @@ pub const STAGING: &str = ".partial";
 /// manifest by the launcher when the recorder has finished).
 pub const RECORDING: &str = recorder::record::RECORDING_FILE;
 
+/// The ice's checkpoints folder.
+pub const CHECKPOINTS: &str = super::checkpoint::CHECKPOINTS;
+
 /// Lists `name` (a file in `dir` written by another process, e.g. the recorder) in the
 /// manifest of `dir` with its size now. Does nothing if `dir` has no seaice manifest.
 pub fn list_in_manifest(dir: &Path, name: &str) -> Result<(), OutputError> {
@@ -155,6 +158,12 @@ pub struct Manifest {
     pub outputs: Vec<OutputFile>,
     /// Units of the outputs (SI; temperatures of interfaces in kelvin).
     pub units: String,
+    /// The checkpoint this run continued from and its step (empty for a fresh run).
+    #[serde(default)]
+    pub restarted_from: String,
+    /// The checkpoints the run wrote (`checkpoints/step-NNNNNN.ckpt`), each whole.
+    #[serde(default)]
+    pub checkpoints: Vec<OutputFile>,
 }
 
 fn now_utc() -> String {
@@ -192,6 +201,8 @@ impl Manifest {
             reason: String::new(),
             outputs: Vec::new(),
             units: "SI (m, s, kg, W/m²); temperatures in the NetCDF files in kelvin, in the CSV and figures in °C as labelled".into(),
+            restarted_from: String::new(),
+            checkpoints: Vec::new(),
         }
     }
 }
@@ -260,7 +271,8 @@ impl RunOutput {
                             && (*n == MANIFEST
                                 || *n == STAGING
                                 || **n == tmp_manifest
-                                || *n == RECORDING);
+                                || *n == RECORDING
+                                || *n == CHECKPOINTS);
                         !ours && !listed.contains(n)
                     })
                     .cloned()
@@ -286,6 +298,15 @@ impl RunOutput {
                 let rec = dir.join(RECORDING);
                 if previous.is_some() && rec.exists() {
                     std::fs::remove_file(&rec).map_err(io(&rec, "removing"))?;
+                }
+                // And its checkpoints (a killed ice never lists them); anything else in that
+                // folder is left, and so is the folder then.
+                let ck = dir.join(CHECKPOINTS);
+                if previous.is_some() && ck.is_dir() {
+                    for (_, p) in super::checkpoint::list(&ck) {
+                        std::fs::remove_file(&p).map_err(io(&p, "removing"))?;
+                    }
+                    let _ = std::fs::remove_dir(&ck);
                 }
             }
         }
@@ -346,6 +367,21 @@ impl RunOutput {
             done.push(to);
         }
         Ok(done)
+    }
+
+    /// Lists every checkpoint now in the folder's `checkpoints/` (this run's: `--force` removed
+    /// a previous run's) and notes the checkpoint the run continued from, if any.
+    pub fn note_checkpoints(&mut self, restarted_from: Option<String>) {
+        if let Some(r) = restarted_from {
+            self.manifest.restarted_from = r;
+        }
+        self.manifest.checkpoints = super::checkpoint::list(&self.dir.join(CHECKPOINTS))
+            .into_iter()
+            .map(|(step, p)| OutputFile {
+                file: format!("{CHECKPOINTS}/{}", super::checkpoint::file_name(step)),
+                bytes: std::fs::metadata(&p).map_or(0, |m| m.len()),
+            })
+            .collect();
     }
 
     /// Writes the manifest last: `reason` `None` for a complete run. Removes the staging folder.

@@ -30,6 +30,8 @@ pub struct ReplayChoice {
     pub compare: bool,
     /// Fail (exit 1) if the feedback differs.
     pub strict: bool,
+    /// Start the ice from this checkpoint of the recorded run and replay from its step.
+    pub restart: Option<PathBuf>,
 }
 
 /// Where a recording breaks, with the last complete step, in words.
@@ -103,6 +105,25 @@ pub fn run_replay(choice: &ReplayChoice, bus: &BusChoice, out: &OutChoice) -> Re
     let scene = scene_of(choice, &rec)?;
     let scene = std::fs::canonicalize(&scene)
         .with_context(|| format!("locating the scene {}", scene.display()))?;
+    if plan.first_step > 0 && choice.restart.is_none() {
+        bail!(
+            "{}: the recording starts at step {} (a restarted run): give --restart with a checkpoint of step {} or later of the run",
+            choice.file.display(),
+            plan.first_step,
+            plan.first_step
+        );
+    }
+    if let Some(r) = &choice.restart {
+        let cs = super::coupled_run::load(&scene, Some(plan.scheduled_steps))?;
+        let step = super::coupled_run::read_restart(r, &scene, &cs)?.step;
+        plan.start_at(step).with_context(|| {
+            format!(
+                "{} cannot replay from {}",
+                choice.file.display(),
+                r.display()
+            )
+        })?;
+    }
     let run: RunId = bus.run.clone();
     plan.rename_run(&run)?;
     let out_dir = out.dir.clone().unwrap_or_else(|| {
@@ -159,6 +180,9 @@ pub fn run_replay(choice: &ReplayChoice, bus: &BusChoice, out: &OutChoice) -> Re
     .collect();
     if out.force {
         args.push("--force".into());
+    }
+    if let Some(r) = &choice.restart {
+        args.extend(["--restart".into(), r.as_os_str().to_owned()]);
     }
     let mut peer_bus = bus.clone();
     if bus.transport == Backend::Zenoh {

@@ -12,6 +12,10 @@
 //! 3. after the last step each peer sends `Finish`; the ice answers with its own and waits for
 //!    them to leave.
 //!
+//! A restarted ice (from a checkpoint after step K − 1) begins at step `first_step` = K: every
+//! handshake's header carries the step its sender exchanges first (0 in a fresh run) and the
+//! ice refuses a peer that starts elsewhere; steps keep their numbers and model times.
+//!
 //! In a recorded run (`recorded`), every publisher also waits for the recorder's subscription
 //! before its first message, and the ice stays until the recorder has left (see
 //! `recorder::record`).
@@ -88,6 +92,20 @@ pub enum CoupledError {
         found: f64,
         /// The scene's.
         expected: f64,
+    },
+    /// A peer starts at another step than the ice (a restart needs every component to
+    /// continue from the same step).
+    #[error(
+        "the {peer}'s handshake starts at step {found}; the ice {}",
+        if *expected == 0 { "starts at step 0 (a fresh run): start the peer from the beginning".to_owned() } else { format!("restarts at step {expected}: start the peer at that step (seaice: --start-step {expected})") }
+    )]
+    FirstStep {
+        /// Peer.
+        peer: ComponentName,
+        /// The step its handshake gives.
+        found: u64,
+        /// The ice's first step.
+        expected: u64,
     },
     /// A peer aborted.
     #[error("the {peer} aborted the run: {reason}")]
@@ -245,15 +263,30 @@ struct IcePublishers {
     to_atmosphere: Box<dyn Publisher>,
 }
 
-/// Runs the ice of `scene` coupled with the peers it needs until the scene's end.
+/// How the ice couples.
+#[derive(Clone, Copy, Debug)]
+pub struct CouplingOptions {
+    /// Longest wait for any message.
+    pub timeout: Duration,
+    /// A recorder takes part (see the module's notes).
+    pub recorded: bool,
+    /// The first step exchanged: 0, or K for a model restored from a checkpoint taken after
+    /// step K − 1 (the observer is then not told [`Observer::start`]).
+    pub first_step: u64,
+}
+
+/// Runs the ice of `scene` coupled with the peers it needs from `opt.first_step` until the
+/// scene's end.
 pub fn run_coupled_ice(
     t: &mut dyn Transport,
     scene: &CoupledScene,
     model: &mut IceModel,
     observer: &mut dyn Observer,
-    timeout: Duration,
-    recorded: bool,
+    opt: CouplingOptions,
 ) -> Result<CoupledSummary, CoupledError> {
+    let CouplingOptions {
+        timeout, recorded, ..
+    } = opt;
     let run = t.run().clone();
     let ice = t.component().clone();
     let mut peers = Vec::new();
@@ -279,9 +312,12 @@ pub fn run_coupled_ice(
         to_ocean: t.publisher(&Topic::new(&run, &ice, Stream::ToOcean))?,
         to_atmosphere: t.publisher(&Topic::new(&run, &ice, Stream::ToAtmosphere))?,
     };
-    let mut at = (0u64, scene.start_s);
+    let mut at = (
+        opt.first_step,
+        scene.start_s + opt.first_step as f64 * scene.coupling_interval_s,
+    );
     let result = coupled_loop(
-        t, scene, model, observer, timeout, recorded, &mut peers, &mut pubs, &mut at,
+        t, scene, model, observer, opt, &mut peers, &mut pubs, &mut at,
     );
     if let Err(e) = &result
         && publish_abort(&mut *pubs.control, at.0, at.1, &e.to_string())
@@ -389,12 +425,16 @@ fn coupled_loop(
     scene: &CoupledScene,
     model: &mut IceModel,
     observer: &mut dyn Observer,
-    timeout: Duration,
-    recorded: bool,
+    opt: CouplingOptions,
     peers: &mut [Peer],
     pubs: &mut IcePublishers,
     at: &mut (u64, f64),
 ) -> Result<CoupledSummary, CoupledError> {
+    let CouplingOptions {
+        timeout,
+        recorded,
+        first_step: first,
+    } = opt;
     let (run, ice) = (t.run().clone(), t.component().clone());
     let mut summary = CoupledSummary {
         peers: peers.iter().map(|p| p.name.to_string()).collect(),
@@ -411,6 +451,13 @@ fn coupled_loop(
         let Body::Handshake(hs) = msg.body else {
             unreachable!("decode_for checks the stream")
         };
+        if msg.header.step != first {
+            return Err(CoupledError::FirstStep {
+                peer: peer.name.clone(),
+                found: msg.header.step,
+                expected: first,
+            });
+        }
         peer.grid = Some(check_handshake(scene, peer, &hs)?);
         let dir = peer.need.role.provides();
         ice_needs.extend(
@@ -462,8 +509,8 @@ fn coupled_loop(
     pubs.handshake.publish(&Message::new(
         &run,
         &ice,
-        0,
-        scene.start_s,
+        first,
+        at.1,
         Body::Handshake(Handshake {
             provides,
             needs: ice_needs,
@@ -474,14 +521,16 @@ fn coupled_loop(
         }),
     ))?;
     let clock = Instant::now();
-    observer
-        .start(model, scene.start_s)
-        .map_err(CoupledError::Output)?;
+    if first == 0 {
+        observer
+            .start(model, scene.start_s)
+            .map_err(CoupledError::Output)?;
+    }
     times.output += clock.elapsed();
 
     // 2. Steps.
     let wire = timing::snapshot();
-    for k in 0..steps {
+    for k in first..steps {
         let t_k = scene.start_s + k as f64 * scene.coupling_interval_s;
         let t_next = scene.start_s + (k + 1) as f64 * scene.coupling_interval_s;
         *at = (k, t_k);
@@ -576,7 +625,7 @@ fn coupled_loop(
             .interval(model, &report, k, t_next, &forcing)
             .map_err(CoupledError::Output)?;
         times.output += clock.elapsed();
-        summary.steps = k + 1;
+        summary.steps = k + 1 - first;
         tracing::debug!(step = k, "ice: step done");
     }
     // 3. Finish.

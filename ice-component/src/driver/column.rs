@@ -11,7 +11,7 @@ pub const MAX_RESIDUAL: f64 = 1e-3;
 
 /// One output record: the state at `time_s`, fluxes averaged over the interval that ends
 /// there, growth and melt summed over it.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Record {
     /// Model time, s since 1970-01-01 UTC.
     pub time_s: f64,

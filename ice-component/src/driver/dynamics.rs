@@ -16,7 +16,7 @@ pub const MAX_MASS_RESIDUAL: f64 = 1e-12;
 pub const MIN_COVER: f64 = 0.05;
 
 /// The state at one snapshot time.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Snapshot {
     /// Model time, s since 1970-01-01 UTC.
     pub time_s: f64,

@@ -6,7 +6,7 @@
 
 /// Mass booked by cause, kg (signed as named: `basal` is growth minus melt at the base,
 /// `sublimation` is sublimation minus deposition).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MassBudget {
     /// Ice mass at the start.
     pub initial: f64,

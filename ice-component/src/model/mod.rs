@@ -19,6 +19,7 @@
 pub mod budget;
 pub mod forcing;
 pub mod new_ice;
+pub mod state;
 
 use std::time::{Duration, Instant};
 
@@ -36,6 +37,7 @@ use crate::thermo::{Column, StepReport, ThermoError, ThermoParams};
 pub use budget::MassBudget;
 pub use forcing::{AtmosphereFields, Forcing, OceanFields, SampleError};
 pub use new_ice::{FrazilNodes, NewIceParams};
+pub use state::{ModelState, StateMismatch};
 
 /// What runs and how often.
 #[derive(Clone, Debug, PartialEq)]
@@ -150,7 +152,7 @@ pub const MAX_MASS_RESIDUAL: f64 = 1e-10;
 /// terms are extensive — integrated over the particle's ice area at each step and over time
 /// (J, kg, m² s) — so the projection onto a peer's grid conserves them whatever the area does
 /// in between (growth, new ice, ridging).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ParticleDiag {
     /// Seconds of thermodynamics summed.
     pub seconds: f64,
@@ -181,7 +183,7 @@ pub struct ParticleDiag {
 }
 
 /// A particle that left during the interval, where it was, and what it exchanged.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Departed {
     /// Last position east, m.
     pub x: f64,

@@ -18,7 +18,7 @@ use crate::thermo::radiation::KELVIN;
 pub const MIN_COVER: f64 = 0.05;
 
 /// The state at one output time.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct CoupledSnapshot {
     /// Thickness, concentration, mass, velocity on the output grid, and run totals.
     pub snap: Snapshot,

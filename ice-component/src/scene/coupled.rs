@@ -4,7 +4,7 @@
 //! what is allowed.
 //!
 //! Tables: `[scene]` (timing), `[model]` (which physics, the thermodynamic step), `[coupling]`
-//! (interval), `[domain]` (mask, coast, box), `[ice]` (lattice and initial ice), `[station]`
+//! (interval, checkpoint cadence), `[domain]` (mask, coast, box), `[ice]` (lattice and initial ice), `[station]`
 //! (the point whose column is written as a series), `[output]`, `[thermodynamics]` (the column
 //! physics keys of a column scene's `[physics]`), `[dynamics]` (the keys of a dynamics scene's
 //! `[physics]`), `[new_ice]`, and `[atmosphere]` / `[ocean]` (read by those processes: see
@@ -63,6 +63,7 @@ struct RawModel {
 #[serde(deny_unknown_fields)]
 struct RawCoupling {
     interval_s: Option<f64>,
+    checkpoint_every: Option<i64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -159,6 +160,9 @@ pub struct CoupledScene {
     pub coupling_interval_s: f64,
     /// Output interval, s (a multiple of the coupling interval).
     pub output_interval_s: f64,
+    /// The ice writes a checkpoint after every this many coupling steps (`None`: never);
+    /// `[coupling] checkpoint_every`.
+    pub checkpoint_every: Option<u64>,
     /// What runs and how often.
     pub settings: ModelSettings,
     /// Column physics.
@@ -380,6 +384,18 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
             &format!("must be a whole multiple of coupling.interval_s = {coupling} s"),
         ));
     }
+    let checkpoint_every = match raw.coupling.checkpoint_every {
+        None => None,
+        // Longer than the run: no checkpoint (a scene cut with --steps keeps its cadence).
+        Some(k) if (1..=1_000_000).contains(&k) => Some(k as u64),
+        Some(k) => {
+            return Err(c.field(
+                "coupling.checkpoint_every",
+                k,
+                "a whole number of coupling steps from 1 to 1000000",
+            ));
+        }
+    };
     let thermo_dt = c.range(
         "model.thermo_dt_s",
         m.thermo_dt_s.unwrap_or(DEFAULT_THERMO_DT_S.min(coupling)),
@@ -804,6 +820,7 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
         duration_s,
         coupling_interval_s: coupling,
         output_interval_s,
+        checkpoint_every,
         settings,
         thermo,
         dyn_params,

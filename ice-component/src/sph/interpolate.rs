@@ -15,7 +15,7 @@ use super::neighbours::CellList;
 use super::particles::Particles;
 
 /// A regular grid in local metres: node (i, j) at (x0 + i dx, y0 + j dy), row-major from the south.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Grid2 {
     /// West node, m.
     pub x0: f64,
@@ -39,7 +39,7 @@ impl Grid2 {
 }
 
 /// Particle fields on a grid (row-major, index j·nx + i).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Gridded {
     /// The grid.
     pub grid: Grid2,

@@ -144,7 +144,7 @@ pub struct Pair {
 /// current positions (pairs now beyond the support get W = F = 0), and
 /// [`PairList::is_stale`] says when particles have moved or smoothing lengths grown enough
 /// that a pair outside the list could have come within the support, so the list must be rebuilt.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct PairList {
     /// Lower particle of each pair; the pairs are sorted by it.
     pub i: Vec<u32>,
@@ -169,7 +169,7 @@ pub struct PairList {
 
 /// Bounding box of displacements (min x, max x, min y, max y) and the largest growth of a
 /// smoothing length since a pair list was built.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Drift(pub [f64; 5]);
 
 impl Drift {

@@ -6,7 +6,7 @@
 //! stresses Pa (per unit ice thickness; the vertically integrated stress is N h σ, N/m).
 
 /// All particles of a run.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
     /// Position east, m.
     pub x: Vec<f64>,

@@ -16,7 +16,7 @@ use super::turbulent::{dq_sat_ice, latent, sensible};
 pub const OPEN_WATER: f64 = 1e-9;
 
 /// State of one column. Temperatures °C.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Column {
     /// Ice thickness, m (0: open water).
     pub h: f64,
@@ -111,7 +111,7 @@ pub struct ColumnForcing {
 }
 
 /// Fluxes of one step, W/m², positive into the ice unless named "up".
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Fluxes {
     /// Downward shortwave at the surface.
     pub sw_down: f64,
@@ -142,7 +142,7 @@ pub struct Fluxes {
 }
 
 /// What a column step did.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepReport {
     /// Fluxes.
     pub fluxes: Fluxes,
