@@ -285,7 +285,9 @@ struct Ports {
 /// Runs the loop of a forcing process. `provides` names the fields it publishes (its handshake;
 /// catalogue names of `plan.provides`, e.g. `Atmosphere::provides()`); `land` marks the land
 /// nodes of `plan.grid` for the budget (`None`: all sea); `fields(t_k, feedback)` gives the
-/// fields at model time `t_k` from the ice's feedback of the previous step (`None` at step 0).
+/// fields at model time `t_k` from the ice's feedback of the previous step (`None` at the first
+/// step: step 0, or `first_step` of a restarted run, whose process restores any state of its
+/// own).
 /// Any error is sent to the ice as an `Abort` first.
 pub fn run_forcing_process(
     t: &mut dyn Transport,

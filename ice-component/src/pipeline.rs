@@ -32,7 +32,7 @@ use crate::dynamics::rheology;
 use crate::dynamics::timestep::{Limits, limits};
 use crate::sph::density::{self, DensityParams, DensityScratch};
 use crate::sph::kernel::{Gaussian, WendlandC2};
-use crate::sph::neighbours::Drift;
+use crate::sph::neighbours::{Drift, PairState};
 use crate::sph::{Kernel, KernelChoice, PairList, Particles, sweep};
 
 /// Why a dynamics step failed.
@@ -159,7 +159,7 @@ pub struct Dynamics {
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct DynamicsState {
     /// The neighbour pairs.
-    pub pairs: PairList,
+    pub pairs: PairState,
     /// Rebuilds so far.
     pub rebuilds: usize,
     /// Drift since the pairs were built.
@@ -310,7 +310,7 @@ impl Dynamics {
     /// stage. The other arrays are work space, written before they are read.
     pub fn state(&self) -> DynamicsState {
         DynamicsState {
-            pairs: self.pairs.clone(),
+            pairs: self.pairs.to_state(),
             rebuilds: self.rebuilds,
             drift: self.drift,
             rebuild: self.rebuild,
@@ -318,13 +318,21 @@ impl Dynamics {
         }
     }
 
-    /// Takes up a state from [`Dynamics::state`].
-    pub fn restore(&mut self, s: DynamicsState) {
-        self.pairs = s.pairs;
+    /// Takes up a state from [`Dynamics::state`] for `n` particles; refuses (saying why) a
+    /// pair list no build could have made, leaving the dynamics as they were.
+    pub fn restore(&mut self, s: DynamicsState, n: usize) -> Result<(), String> {
+        if !(s.vol.is_empty() || s.vol.len() == n) {
+            return Err(format!(
+                "{} particle volumes for {n} particles",
+                s.vol.len()
+            ));
+        }
+        self.pairs = PairList::from_state(s.pairs, n)?;
         self.rebuilds = s.rebuilds;
         self.drift = s.drift;
         self.rebuild = s.rebuild;
         self.vol = s.vol;
+        Ok(())
     }
 
     /// Stage 2: mass density, concentration and thickness, smoothing length, particle volumes.

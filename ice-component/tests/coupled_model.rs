@@ -468,12 +468,14 @@ fn the_sph_and_the_columns_share_one_ice_density() {
     );
 }
 
-/// A model's state put into a fresh model of the same set-up steps on to the same bits as the
-/// original (the basis of checkpoints): a moving, growing pack whose pair list is mid-life
-/// (carried over, not rebuilt), with frazil at the open nodes. A state that
-/// does not fit is refused, naming the array, and leaves the model as it was.
+/// A model's state, through the checkpoint file's encoding, put into a fresh model of the same
+/// set-up steps on to the same bits as the original (the basis of checkpoints): a moving,
+/// growing pack whose pair list is carried over, with frazil at the open nodes. A state that
+/// does not fit, or a pair list no build could make, is refused and leaves the model as it was.
 #[test]
 fn a_restored_state_steps_to_the_same_bits_and_a_misfit_is_refused() {
+    use ice_component::app::checkpoint::{Checkpoint, OutputsState, decode, encode};
+    use ice_component::model::ModelState;
     let setup = || {
         let mut m = ice_box(0.2, LatentHeat::Enthalpy);
         m.settings.dynamics = true;
@@ -487,8 +489,28 @@ fn a_restored_state_steps_to_the_same_bits_and_a_misfit_is_refused() {
     let mut a = setup();
     a.step(&f, NIGHT, NIGHT + 3600.0).unwrap();
     let saved = a.state();
+    let file = encode(&Checkpoint {
+        scene: "box".into(),
+        scene_hash: "0".into(),
+        step: 1,
+        time_s: NIGHT + 3600.0,
+        model: saved.clone(),
+        outputs: OutputsState {
+            snaps: Vec::new(),
+            station: Vec::new(),
+            reached_s: NIGHT + 3600.0,
+            worst_energy: 0.0,
+            worst_mass: 0.0,
+            substeps: 0,
+            new_particles: 0,
+            particles: saved.particles.len(),
+        },
+    });
+    let read = decode(&file, std::path::Path::new("box.ckpt"))
+        .unwrap()
+        .model;
     let mut b = setup();
-    b.restore(saved.clone()).unwrap();
+    b.restore(read).unwrap();
     let (ra, rb) = (
         a.step(&f, NIGHT + 3600.0, NIGHT + 7200.0).unwrap(),
         b.step(&f, NIGHT + 3600.0, NIGHT + 7200.0).unwrap(),
@@ -496,25 +518,41 @@ fn a_restored_state_steps_to_the_same_bits_and_a_misfit_is_refused() {
     assert_eq!(ra, rb);
     let bits = |m: &IceModel| -> Vec<u64> {
         let p = &m.particles;
-        [
+        let g = &m.budget;
+        let arrays = [
             &p.x,
             &p.y,
             &p.u,
             &p.v,
             &p.mass,
             &p.thickness,
+            &p.conc,
             &p.sml,
+            &p.sml0,
             &p.dens,
-        ]
-        .iter()
-        .flat_map(|v| v.iter().map(|x| x.to_bits()))
-        .chain(
-            m.columns
-                .iter()
-                .flat_map(|c| c.t.iter().map(|t| t.to_bits())),
-        )
-        .chain(m.nodes.pool.iter().map(|x| x.to_bits()))
-        .collect()
+            &p.dens0,
+        ];
+        let budget = [
+            g.initial,
+            g.basal,
+            g.new_ice,
+            g.surface_melt,
+            g.sublimation,
+            g.outflow,
+        ];
+        arrays
+            .iter()
+            .flat_map(|v| v.iter().copied())
+            .chain(p.elastic.iter().chain(&p.stress).flatten().copied())
+            .chain(
+                m.columns
+                    .iter()
+                    .flat_map(|c| [c.h, c.t_surface].into_iter().chain(c.t.iter().copied())),
+            )
+            .chain(m.nodes.pool.iter().copied())
+            .chain(budget)
+            .map(f64::to_bits)
+            .collect()
     };
     assert!(a.particles.len() > 30);
     assert!(
@@ -522,11 +560,13 @@ fn a_restored_state_steps_to_the_same_bits_and_a_misfit_is_refused() {
         "the restored model steps to other bits"
     );
     assert_eq!(a.particles.id, b.particles.id);
+    assert_eq!(a.particles.next_id, b.particles.next_id);
     assert_eq!(a.dynamics.rebuilds(), b.dynamics.rebuilds());
-    let mut misfit = saved.clone();
-    misfit.columns.pop();
+
     let mut d = setup();
     let before = d.particles.clone();
+    let mut misfit = saved.clone();
+    misfit.columns.pop();
     let e = d.restore(misfit).unwrap_err();
     assert_eq!(
         e.to_string(),
@@ -537,8 +577,34 @@ fn a_restored_state_steps_to_the_same_bits_and_a_misfit_is_refused() {
         )
     );
     assert_eq!(d.particles, before);
-    let mut pool = saved;
+    let mut pool = saved.clone();
     pool.pool.push(0.0);
     let e = d.restore(pool).unwrap_err();
-    assert_eq!(e.what, "pool");
+    assert!(e.to_string().contains("pool is 26, expected 25"), "{e}");
+    // Pair lists no build could make are refused, never indexed.
+    let n = saved.particles.len() as u32;
+    assert!(!saved.dynamics.pairs.i.is_empty());
+    type Edit = Box<dyn Fn(&mut ModelState)>;
+    let edits: [(&str, Edit); 4] = [
+        ("range", Box::new(move |s| s.dynamics.pairs.j[0] = n)),
+        ("order", Box::new(|s| s.dynamics.pairs.i.reverse())),
+        (
+            "length",
+            Box::new(|s| {
+                s.dynamics.pairs.w.pop();
+            }),
+        ),
+        ("skin", Box::new(|s| s.dynamics.pairs.skin = f64::NAN)),
+    ];
+    for (what, edit) in edits {
+        let mut bad = saved.clone();
+        edit(&mut bad);
+        let e = d.restore(bad).unwrap_err();
+        assert!(e.to_string().contains("the neighbour list"), "{what}: {e}");
+        assert_eq!(d.particles, before, "{what}");
+    }
+    let mut ids = saved;
+    ids.particles.next_id = 0;
+    let e = d.restore(ids).unwrap_err();
+    assert!(e.to_string().contains("identities"), "{e}");
 }

@@ -215,7 +215,8 @@ fn an_ice_killed_mid_run_resumes_from_its_last_checkpoint_to_the_same_bits() {
         .and_then(|r| r.split(')').next())
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no ice pid in {started:?}"));
-    // Killed once its second checkpoint is in place, well before the 12th step.
+    // Stopped (SIGSTOP) as soon as its second checkpoint is in place, so that however loaded
+    // the machine it cannot reach the 12th step first, then SIGKILLed.
     let deadline = Instant::now() + T;
     while !checkpoint(&killed, 4).exists() {
         assert!(
@@ -223,9 +224,13 @@ fn an_ice_killed_mid_run_resumes_from_its_last_checkpoint_to_the_same_bits() {
             "no checkpoint 4: {:?}",
             p.output()
         );
-        std::thread::sleep(Duration::from_millis(5));
+        std::thread::sleep(Duration::from_millis(2));
     }
     // SAFETY: kill(2) on the ice's pid, which this test's process tree started.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGSTOP) }, 0);
+    // A write cut short leaves a hidden temporary file, never a torn checkpoint.
+    std::fs::write(killed.join("checkpoints/.step-000010.ckpt.tmp"), b"cut").unwrap();
+    // SAFETY: as above.
     assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
     let (status, lines) = p.wait_exit(T);
     let text = lines.join("\n");
@@ -237,7 +242,7 @@ fn an_ice_killed_mid_run_resumes_from_its_last_checkpoint_to_the_same_bits() {
     assert_eq!(manifest(&killed)["status"], "running", "{text}");
     assert!(!killed.join("ice.nc").exists(), "{text}");
     let last = *checkpoint_steps(&killed).last().unwrap();
-    assert!((4..steps as u64).contains(&last), "{last}");
+    assert!((4..10).contains(&last), "{last}");
 
     let resumed = base.join("resumed");
     let (ok, text) = run(
@@ -253,6 +258,10 @@ fn an_ice_killed_mid_run_resumes_from_its_last_checkpoint_to_the_same_bits() {
         &resumed,
         &format!("resumed from step {last} after the kill"),
     );
+    // --force on the killed run's folder removes its checkpoints and the leftover.
+    let (ok, text) = run(&sc, 2, &killed, "iceoryx2", &["--no-record", "--force"]);
+    assert!(ok, "{text}");
+    assert!(!killed.join("checkpoints").exists(), "{text}");
     let _ = std::fs::remove_dir_all(&base);
 }
 

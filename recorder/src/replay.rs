@@ -161,7 +161,8 @@ impl ReplayPlan {
                     aborted.get_or_insert_with(|| format!("the {}: {reason}", topic.producer));
                 }
                 (_, Stream::ToIce) => {
-                    let expected = p.first_step + p.forcing.len() as u64;
+                    // Saturating: a recorded handshake may claim any first step.
+                    let expected = p.first_step.saturating_add(p.forcing.len() as u64);
                     if msg.header.step != expected {
                         return Err(ReplayError::Incomplete(format!(
                             "the {}'s forcing of step {} follows its step {} (a gap or a repeat)",
@@ -211,12 +212,13 @@ impl ReplayPlan {
                 p.name, p.first_step, sorted[0].name
             )));
         }
-        let steps = first_step
-            + sorted
+        let steps = first_step.saturating_add(
+            sorted
                 .iter()
                 .map(|p| p.forcing.len() as u64)
                 .min()
-                .unwrap_or(0);
+                .unwrap_or(0),
+        );
         let scheduled_steps = ((end_s - start_s) / interval_s).round() as u64;
         Ok(Self {
             run,

@@ -11,13 +11,15 @@
 //!
 //! File layout (all integers little-endian):
 //!
-//! | bytes     | content                                                          |
-//! |-----------|------------------------------------------------------------------|
-//! | 0..8      | magic `SEAICECK`                                                 |
-//! | 8..12     | format version (u32), [`FORMAT`]                                 |
-//! | 12..20    | body length n (u64)                                              |
-//! | 20..20+n  | body: [`Checkpoint`], bincode 2 `config::standard()` via serde   |
-//! | 20+n..+4  | CRC-32 (IEEE) of the body (u32)                                  |
+//! | bytes          | content                                                          |
+//! |----------------|------------------------------------------------------------------|
+//! | 0..8           | magic `SEAICECK`                                                 |
+//! | 8..12          | format version (u32), [`FORMAT`]                                 |
+//! | 12..14         | length m of the build id (u16)                                   |
+//! | 14..14+m       | build id, UTF-8: `<version>+<code id>` ([`build_id`])            |
+//! | 14+m..22+m     | body length n (u64)                                              |
+//! | 22+m..22+m+n   | body: [`Checkpoint`], bincode 2 `config::standard()` via serde   |
+//! | last 4         | CRC-32 (IEEE) of every byte after the magic and before the CRC   |
 //!
 //! Written under a temporary name, synced, then renamed, so a kill leaves either the previous
 //! checkpoints or the new one whole, never a torn file under the final name. Read back, a cut
@@ -41,11 +43,21 @@ pub const MAGIC: &[u8; 8] = b"SEAICECK";
 /// The layout version this seaice writes and reads.
 pub const FORMAT: u32 = 1;
 
-/// The version of seaice that writes the checkpoints (and the only one that reads them: the
-/// state's meaning may change with the code).
+/// The version of seaice that writes the checkpoints.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
-const HEADER: usize = 20;
+/// A hash of the crate's source files (see `build.rs`): any edit changes it.
+pub const CODE_ID: &str = env!("SEAICE_CODE_ID");
+
+/// The build that writes the checkpoints, and the only one that reads them (the state's meaning
+/// and the physics may change with any edit): `<version>+<code id>`.
+pub fn build_id() -> String {
+    format!("{VERSION}+{CODE_ID}")
+}
+
+/// The largest body decoded, bytes: bounds what a crafted length inside the body can make the
+/// decoder allocate (a 48 h run's last checkpoint is 31 MB).
+const MAX_BODY: usize = 1 << 32;
 
 /// What the outputs of the ice role have collected (written at the end of the run).
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -68,11 +80,9 @@ pub struct OutputsState {
     pub particles: usize,
 }
 
-/// One checkpoint.
+/// One checkpoint (its build id is in the file's header).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Checkpoint {
-    /// The seaice version that wrote it.
-    pub version: String,
     /// The scene's path when it was written.
     pub scene: String,
     /// FNV-1a 64 of the scene's text (hex), as a recording stores it.
@@ -148,15 +158,17 @@ pub enum CheckpointError {
         /// Why.
         message: String,
     },
-    /// Written by another version.
+    /// Written by another build.
     #[error(
-        "{path} was written by seaice {found}; this is seaice {VERSION}, which restarts only from its own checkpoints"
+        "{path} was written by seaice {found}; this is seaice {ours}, which restarts only from checkpoints of its own build (same version and code)"
     )]
     Version {
         /// The file.
         path: PathBuf,
-        /// Its version.
+        /// Its build id.
         found: String,
+        /// This build's.
+        ours: String,
     },
     /// Of another scene.
     #[error(
@@ -173,6 +185,20 @@ pub enum CheckpointError {
         given: String,
         /// Its hash.
         expected: String,
+    },
+    /// Its model time is not its step's.
+    #[error(
+        "{path} continues from step {step} at model time {time_s} s; the scene's step {step} is at {expected} s"
+    )]
+    Time {
+        /// The file.
+        path: PathBuf,
+        /// Its step.
+        step: u64,
+        /// Its time.
+        time_s: f64,
+        /// The scene's.
+        expected: f64,
     },
     /// Past the run's end.
     #[error(
@@ -197,72 +223,89 @@ pub fn file_name(step: u64) -> String {
 
 /// The bytes of a checkpoint file.
 pub fn encode(c: &Checkpoint) -> Vec<u8> {
+    encode_as(c, &build_id())
+}
+
+/// The bytes of a checkpoint file as build `id` writes it.
+fn encode_as(c: &Checkpoint, id: &str) -> Vec<u8> {
     let body = bincode::serde::encode_to_vec(c, bincode::config::standard())
         .expect("the checkpoint types serialize (no maps with non-string keys, no skipped fields)");
-    let mut out = Vec::with_capacity(HEADER + body.len() + 4);
+    let id = &id.as_bytes()[..id.len().min(u16::MAX as usize)];
+    let mut out = Vec::with_capacity(MAGIC.len() + 18 + id.len() + body.len());
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&FORMAT.to_le_bytes());
+    out.extend_from_slice(&(id.len() as u16).to_le_bytes());
+    out.extend_from_slice(id);
     out.extend_from_slice(&(body.len() as u64).to_le_bytes());
     out.extend_from_slice(&body);
-    out.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
+    let crc = crc32fast::hash(&out[MAGIC.len()..]);
+    out.extend_from_slice(&crc.to_le_bytes());
     out
 }
 
-/// Decodes the bytes of the checkpoint file `path`.
+/// Decodes the bytes of the checkpoint file `path`: magic, format, length, CRC, build id,
+/// then the body, each refused by name.
 pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> {
     let path = path.to_path_buf();
     if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
         return Err(CheckpointError::NotACheckpoint { path });
     }
     let len = bytes.len() as u64;
-    if bytes.len() < HEADER {
-        return Err(CheckpointError::Truncated {
-            path,
-            len,
-            needed: HEADER as u64,
-        });
-    }
-    let format = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+    let cut = |needed: u64| CheckpointError::Truncated {
+        path: path.clone(),
+        len,
+        needed,
+    };
+    let le = |at: usize, n: usize| bytes.get(at..at + n);
+    let format = le(8, 4).ok_or_else(|| cut(14))?;
+    let format = u32::from_le_bytes(format.try_into().expect("4 bytes"));
     if format != FORMAT {
         return Err(CheckpointError::Format {
             path,
             found: format,
         });
     }
-    let n = u64::from_le_bytes(bytes[12..20].try_into().expect("8 bytes"));
-    let needed = (HEADER as u64).saturating_add(n).saturating_add(4);
+    let m = le(12, 2).ok_or_else(|| cut(14))?;
+    let m = u16::from_le_bytes(m.try_into().expect("2 bytes")) as usize;
+    let body_at = 14 + m + 8;
+    let n = le(14 + m, 8).ok_or_else(|| cut(body_at as u64))?;
+    let n = u64::from_le_bytes(n.try_into().expect("8 bytes"));
+    let needed = (body_at as u64).saturating_add(n).saturating_add(4);
     if len != needed {
         // Longer is as wrong as shorter: the file is not what was written.
-        return Err(CheckpointError::Truncated { path, len, needed });
+        return Err(cut(needed));
     }
-    let body = &bytes[HEADER..HEADER + n as usize];
-    let stored = u32::from_le_bytes(bytes[HEADER + n as usize..].try_into().expect("4 bytes"));
-    let found = crc32fast::hash(body);
+    let crc_at = bytes.len() - 4;
+    let stored = u32::from_le_bytes(bytes[crc_at..].try_into().expect("4 bytes"));
+    let found = crc32fast::hash(&bytes[MAGIC.len()..crc_at]);
     if found != stored {
         return Err(CheckpointError::Crc {
             path,
-            len: n,
+            len: crc_at as u64 - MAGIC.len() as u64,
             found,
             expected: stored,
         });
     }
+    let id = String::from_utf8_lossy(&bytes[14..14 + m]).into_owned();
+    let ours = build_id();
+    if id != ours {
+        return Err(CheckpointError::Version {
+            path,
+            found: id,
+            ours,
+        });
+    }
+    let body = &bytes[body_at..crc_at];
+    let config = bincode::config::standard().with_limit::<MAX_BODY>();
     let (c, used): (Checkpoint, usize) =
-        bincode::serde::decode_from_slice(body, bincode::config::standard()).map_err(|e| {
-            CheckpointError::Decode {
-                path: path.clone(),
-                message: e.to_string(),
-            }
+        bincode::serde::decode_from_slice(body, config).map_err(|e| CheckpointError::Decode {
+            path: path.clone(),
+            message: e.to_string(),
         })?;
     if used != body.len() {
         return Err(CheckpointError::Decode {
             path,
             message: format!("{} bytes left over after the checkpoint", body.len() - used),
-        });
-    }
-    if c.version != VERSION {
-        return Err(CheckpointError::Version {
-            path,
-            found: c.version,
         });
     }
     Ok(c)
@@ -278,22 +321,41 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     decode(&bytes, path)
 }
 
-/// Checks that `c` (read from `path`) continues the scene whose text hash is `scene_hash`,
-/// given as `scene`, within its `steps` steps.
-pub fn check_fits(
-    c: &Checkpoint,
-    path: &Path,
-    scene: &Path,
-    scene_hash: &str,
-    steps: u64,
-) -> Result<(), CheckpointError> {
+/// The scene a checkpoint must continue: its path, text hash, schedule and steps.
+#[derive(Clone, Copy, Debug)]
+pub struct SceneKey<'a> {
+    /// As given.
+    pub path: &'a Path,
+    /// FNV-1a 64 of its text, hex.
+    pub hash: &'a str,
+    /// Model start, s since 1970-01-01 UTC.
+    pub start_s: f64,
+    /// Coupling interval, s.
+    pub interval_s: f64,
+    /// Coupling steps of the run.
+    pub steps: u64,
+}
+
+/// Checks that `c` (read from `path`) continues the scene `scene`: the same text, its step's
+/// model time, and a step before the run's end.
+pub fn check_fits(c: &Checkpoint, path: &Path, scene: SceneKey<'_>) -> Result<(), CheckpointError> {
+    let (scene_hash, steps) = (scene.hash, scene.steps);
     if c.scene_hash != scene_hash {
         return Err(CheckpointError::Scene {
             path: path.to_path_buf(),
             scene: c.scene.clone(),
             found: c.scene_hash.clone(),
-            given: scene.display().to_string(),
+            given: scene.path.display().to_string(),
             expected: scene_hash.to_owned(),
+        });
+    }
+    let expected = scene.start_s + c.step as f64 * scene.interval_s;
+    if (c.time_s - expected).abs() > 1e-6 || !c.time_s.is_finite() {
+        return Err(CheckpointError::Time {
+            path: path.to_path_buf(),
+            step: c.step,
+            time_s: c.time_s,
+            expected,
         });
     }
     if c.step >= steps {
@@ -335,6 +397,26 @@ pub fn write(dir: &Path, c: &Checkpoint) -> Result<PathBuf, CheckpointError> {
     Ok(path)
 }
 
+/// The checkpoints in `dir` and the temporary files of writes that were cut short (a kill
+/// between creating and renaming): every file of a checkpoints folder that seaice made.
+pub fn list_with_leftovers(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = list(dir).into_iter().map(|(_, p)| p).collect();
+    v.extend(
+        std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                name.strip_prefix(".step-")
+                    .and_then(|r| r.strip_suffix(".ckpt.tmp"))
+                    .is_some_and(|n| n.parse::<u64>().is_ok())
+            })
+            .map(|e| e.path()),
+    );
+    v
+}
+
 /// The checkpoints in `dir`, by step.
 pub fn list(dir: &Path) -> Vec<(u64, PathBuf)> {
     let mut v: Vec<(u64, PathBuf)> = std::fs::read_dir(dir)
@@ -366,7 +448,6 @@ mod tests {
         particles.push(1.0, 2.0, 3.0, 0.2, 0.9, 2000.0);
         let n = particles.len();
         Checkpoint {
-            version: VERSION.to_owned(),
             scene: "s.toml".into(),
             scene_hash: "0123456789abcdef".into(),
             step: 3,
@@ -418,16 +499,51 @@ mod tests {
         assert_eq!(d.step, 3);
     }
 
+    /// A file as another build writes it: its id, any body, a valid CRC.
+    fn foreign(id: &str, body: &[u8]) -> Vec<u8> {
+        let mut out = MAGIC.to_vec();
+        out.extend_from_slice(&FORMAT.to_le_bytes());
+        out.extend_from_slice(&(id.len() as u16).to_le_bytes());
+        out.extend_from_slice(id.as_bytes());
+        out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        out.extend_from_slice(body);
+        let crc = crc32fast::hash(&out[MAGIC.len()..]);
+        out.extend_from_slice(&crc.to_le_bytes());
+        out
+    }
+
     #[test]
-    fn another_version_or_format_is_refused_by_name() {
-        let mut c = small();
-        c.version = "0.0.1-elsewhere".into();
-        let e = decode(&encode(&c), Path::new("old.ckpt")).unwrap_err();
+    fn another_build_or_format_is_refused_by_name() {
+        let ours = build_id();
+        assert!(ours.starts_with(&format!("{VERSION}+")) && ours.len() == VERSION.len() + 17);
+        // Same layout, other code: refused on its id, not taken as ours.
+        let e = decode(
+            &encode_as(&small(), "0.1.0+0000000000000000"),
+            Path::new("old.ckpt"),
+        )
+        .unwrap_err();
         assert_eq!(
             e.to_string(),
             format!(
-                "old.ckpt was written by seaice 0.0.1-elsewhere; this is seaice {VERSION}, which restarts only from its own checkpoints"
+                "old.ckpt was written by seaice 0.1.0+0000000000000000; this is seaice {ours}, which restarts only from checkpoints of its own build (same version and code)"
             )
+        );
+        // Another layout of the body altogether: still the build's name, not a decode error.
+        let e = decode(
+            &foreign("9.9.9+elsewhere", &[0xff; 64]),
+            Path::new("new.ckpt"),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(&e, CheckpointError::Version { found, .. } if found == "9.9.9+elsewhere"),
+            "{e}"
+        );
+        // Our id with a body that is not a checkpoint: a decode error naming the file.
+        let e = decode(&foreign(&ours, &[0xff; 64]), Path::new("bad.ckpt")).unwrap_err();
+        assert!(matches!(e, CheckpointError::Decode { .. }), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("bad.ckpt: the checkpoint's body does not decode")
         );
         let mut bytes = encode(&small());
         bytes[8..12].copy_from_slice(&2u32.to_le_bytes());
@@ -436,14 +552,44 @@ mod tests {
             e.to_string(),
             "new.ckpt is a checkpoint of format 2; this seaice reads format 1"
         );
-        // One byte more than written is as wrong as one less.
-        let mut bytes = encode(&small());
+        // One byte more than written is as wrong as one less; every cut is named, none panics.
+        let bytes = encode(&small());
         let n = bytes.len() as u64;
-        bytes.push(0);
-        let e = decode(&bytes, Path::new("long.ckpt")).unwrap_err();
+        let mut long = bytes.clone();
+        long.push(0);
+        let e = decode(&long, Path::new("long.ckpt")).unwrap_err();
         assert!(
             matches!(e, CheckpointError::Truncated { len, needed, .. } if len == n + 1 && needed == n),
             "{e}"
         );
+        for cut in 0..bytes.len() {
+            let e = decode(&bytes[..cut], Path::new("cut.ckpt")).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    CheckpointError::NotACheckpoint { .. } | CheckpointError::Truncated { .. }
+                ),
+                "cut at {cut}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_checkpoint_at_another_time_than_its_step_is_refused() {
+        let c = small();
+        let key = |start_s| SceneKey {
+            path: Path::new("s.toml"),
+            hash: "0123456789abcdef",
+            start_s,
+            interval_s: 3600.0,
+            steps: 48,
+        };
+        check_fits(&c, Path::new("x.ckpt"), key(948_674_400.0)).unwrap();
+        let e = check_fits(&c, Path::new("x.ckpt"), key(948_674_400.0 + 60.0)).unwrap_err();
+        assert!(matches!(e, CheckpointError::Time { step: 3, .. }), "{e}");
+        let mut far = small();
+        far.time_s = 1e300;
+        let e = check_fits(&far, Path::new("x.ckpt"), key(948_674_400.0)).unwrap_err();
+        assert!(matches!(e, CheckpointError::Time { .. }), "{e}");
     }
 }

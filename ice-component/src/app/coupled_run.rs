@@ -99,8 +99,13 @@ pub fn launch(
 ) -> Result<()> {
     let scene = load(path, steps)?;
     // Checked here too, so a wrong checkpoint stops the run before any process starts.
+    let out_dir = out.dir.clone().unwrap_or_else(|| fresh_out(path));
     let first_step = match restart {
-        Some(r) => read_restart(r, path, &scene)?.step,
+        Some(r) => {
+            let step = read_restart(r, path, &scene)?.step;
+            refuse_restart_in_forced(r, &out_dir, out.force)?;
+            step
+        }
         None => 0,
     };
     let bus = &BusChoice {
@@ -108,7 +113,6 @@ pub fn launch(
         ..bus.clone()
     };
     let peers = needs(&scene.settings);
-    let out_dir = out.dir.clone().unwrap_or_else(|| fresh_out(path));
     eprintln!(
         "seaice run: {} — run id {}, transport {}, {} coupling steps of {} s{}, roles: ice{}{}; outputs in {}",
         scene.name,
@@ -410,7 +414,6 @@ impl Outputs<'_> {
             return Ok(());
         }
         let ck = Checkpoint {
-            version: super::checkpoint::VERSION.to_owned(),
             scene: self.scene.path.display().to_string(),
             scene_hash: c.scene_hash.clone(),
             step: next,
@@ -479,8 +482,8 @@ impl Observer for Outputs<'_> {
         self.reached_s = t1;
         self.worst_energy = self.worst_energy.max(report.max_energy_residual);
         self.worst_mass = self.worst_mass.max(report.mass_residual.abs());
-        self.substeps += report.substeps;
-        self.new_particles += report.new_particles;
+        self.substeps = self.substeps.saturating_add(report.substeps);
+        self.new_particles = self.new_particles.saturating_add(report.new_particles);
         self.particles = report.particles;
         let since = t1 - s.start_s;
         let per = (s.output_interval_s / s.coupling_interval_s).round() as u64;
@@ -733,11 +736,31 @@ pub fn read_restart(restart: &Path, path: &Path, scene: &CoupledScene) -> Result
     super::checkpoint::check_fits(
         &ck,
         restart,
-        path,
-        &super::record::scene_hash(&text),
-        scene.steps(),
+        super::checkpoint::SceneKey {
+            path,
+            hash: &super::record::scene_hash(&text),
+            start_s: scene.start_s,
+            interval_s: scene.coupling_interval_s,
+            steps: scene.steps(),
+        },
     )?;
     Ok(ck)
+}
+
+/// Refuses a restart whose checkpoint lies in the output folder that `--force` would empty.
+fn refuse_restart_in_forced(restart: &Path, out: &Path, force: bool) -> Result<()> {
+    let within = |p: &Path| std::fs::canonicalize(p).ok();
+    if force
+        && let (Some(ck_dir), Some(out_dir)) = (within(restart), within(out))
+        && ck_dir.starts_with(out_dir.join(CHECKPOINTS))
+    {
+        bail!(
+            "--restart {} lies in the output folder {} that --force would empty: restart into another folder (--out)",
+            restart.display(),
+            out.display()
+        );
+    }
+    Ok(())
 }
 
 /// `seaice ice --scene SCENE [--restart CHECKPOINT]`: the ice of a coupled scene, its outputs
@@ -756,17 +779,7 @@ pub fn run_ice_role(
     let restart = match restart {
         Some(r) => {
             let ck = read_restart(r, path, &scene)?;
-            let within = |p: &Path| std::fs::canonicalize(p).ok();
-            if out.force
-                && let (Some(ck_dir), Some(out_dir)) = (within(r), within(&dir))
-                && ck_dir.starts_with(out_dir.join(CHECKPOINTS))
-            {
-                bail!(
-                    "--restart {} lies in the output folder {} that --force would empty: restart into another folder (--out)",
-                    r.display(),
-                    dir.display()
-                );
-            }
+            refuse_restart_in_forced(r, &dir, out.force)?;
             model.restore(ck.model).with_context(|| {
                 format!("{} does not fit the scene {}", r.display(), path.display())
             })?;

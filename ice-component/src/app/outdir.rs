@@ -303,7 +303,7 @@ impl RunOutput {
                 // folder is left, and so is the folder then.
                 let ck = dir.join(CHECKPOINTS);
                 if previous.is_some() && ck.is_dir() {
-                    for (_, p) in super::checkpoint::list(&ck) {
+                    for p in super::checkpoint::list_with_leftovers(&ck) {
                         std::fs::remove_file(&p).map_err(io(&p, "removing"))?;
                     }
                     let _ = std::fs::remove_dir(&ck);

@@ -32,17 +32,10 @@ pub struct ModelState {
     pub dynamics: DynamicsState,
 }
 
-/// Why a state does not fit a model.
+/// Why a state does not fit a model (what differs, in words).
 #[derive(Debug, thiserror::Error)]
-#[error("the saved model state does not fit this model: {what} is {found}, expected {expected}")]
-pub struct StateMismatch {
-    /// What differs.
-    pub what: &'static str,
-    /// In the state.
-    pub found: usize,
-    /// In the model.
-    pub expected: usize,
-}
+#[error("the saved model state does not fit this model: {0}")]
+pub struct StateMismatch(pub String);
 
 impl IceModel {
     /// The state a later step depends on (a copy).
@@ -61,19 +54,18 @@ impl IceModel {
 
     /// Puts `s` back: afterwards the model steps exactly as the one `s` was taken from. Checks
     /// that every per-particle array has one entry per particle, that the pools match the
-    /// open-water nodes, that the columns have this model's layers and that the pairs point at
-    /// particles; on a mismatch the model is left as it was.
+    /// open-water nodes, that the columns have this model's layers, that the identities are
+    /// below the next one, and that the pair list is one a build could have made; on a mismatch
+    /// the model is left as it was.
     pub fn restore(&mut self, s: ModelState) -> Result<(), StateMismatch> {
         let n = s.particles.len();
-        let check = |what, found: usize, expected: usize| {
+        let check = |what: &str, found: usize, expected: usize| {
             if found == expected {
                 Ok(())
             } else {
-                Err(StateMismatch {
-                    what,
-                    found,
-                    expected,
-                })
+                Err(StateMismatch(format!(
+                    "{what} is {found}, expected {expected}"
+                )))
             }
         };
         let p = &s.particles;
@@ -103,15 +95,23 @@ impl IceModel {
                 check("layers of a column", c.t.len(), self.thermo.layers)?;
             }
         }
-        let pairs = &s.dynamics.pairs;
-        check("pairs.j", pairs.j.len(), pairs.i.len())?;
-        if let Some(&k) = pairs.i.iter().chain(&pairs.j).find(|&&k| k as usize >= n) {
-            return Err(StateMismatch {
-                what: "a pair's particle index",
-                found: k as usize,
-                expected: n,
-            });
+        // Room for new identities: a crafted next_id at the top would overflow at the first
+        // new particle.
+        let next = s.particles.next_id;
+        if next > u64::MAX / 2 || s.particles.id.iter().any(|&id| id >= next) {
+            return Err(StateMismatch(format!(
+                "the particle identities are not all below the next one ({next})"
+            )));
         }
+        let mut dynamics = crate::pipeline::Dynamics::new(
+            self.dynamics.params.clone(),
+            self.dynamics.domain.clone(),
+        )
+        .map_err(|e| StateMismatch(e.to_string()))?;
+        dynamics
+            .restore(s.dynamics, n)
+            .map_err(|e| StateMismatch(format!("the neighbour list: {e}")))?;
+        self.dynamics = dynamics;
         self.particles = s.particles;
         self.columns = s.columns;
         self.last = s.last;
@@ -119,7 +119,6 @@ impl IceModel {
         self.departed = s.departed;
         self.nodes.pool = s.pool;
         self.budget = s.budget;
-        self.dynamics.restore(s.dynamics);
         Ok(())
     }
 }

@@ -144,7 +144,7 @@ pub struct Pair {
 /// current positions (pairs now beyond the support get W = F = 0), and
 /// [`PairList::is_stale`] says when particles have moved or smoothing lengths grown enough
 /// that a pair outside the list could have come within the support, so the list must be rebuilt.
-#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default)]
 pub struct PairList {
     /// Lower particle of each pair; the pairs are sorted by it.
     pub i: Vec<u32>,
@@ -165,6 +165,121 @@ pub struct PairList {
     skin: f64,
     /// Pairs within the support at the last evaluation.
     inside: usize,
+}
+
+/// The per-particle indices of pairs `(i, j)` (sorted by `i`, i < j < n): `own` (the pairs of
+/// each lower particle), `rev_start` and `rev` (the pairs of each higher particle, ascending).
+fn indices(pi: &[u32], pj: &[u32], n: usize) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
+    let mut own = vec![0u32; n + 1];
+    let mut rev_start = vec![0u32; n + 1];
+    for (&i, &j) in pi.iter().zip(pj) {
+        own[i as usize + 1] += 1;
+        rev_start[j as usize + 1] += 1;
+    }
+    for k in 0..n {
+        own[k + 1] += own[k];
+        rev_start[k + 1] += rev_start[k];
+    }
+    let mut fill = rev_start.clone();
+    let mut rev = vec![0u32; pj.len()];
+    for (q, &j) in pj.iter().enumerate() {
+        let at = &mut fill[j as usize];
+        rev[*at as usize] = q as u32;
+        *at += 1;
+    }
+    (own, rev_start, rev)
+}
+
+/// What a [`PairList`] is, as data (for checkpoints): its pairs in order with their kernel
+/// values, the positions and smoothing lengths it was built at, and its skin. The per-particle
+/// indices are rebuilt from the pairs ([`PairList::from_state`]).
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct PairState {
+    /// Lower particle of each pair.
+    pub i: Vec<u32>,
+    /// Higher particle of each pair.
+    pub j: Vec<u32>,
+    /// Kernel value of each pair.
+    pub w: Vec<f64>,
+    /// Gradient factor of each pair.
+    pub f: Vec<f64>,
+    /// Positions and smoothing lengths at the build.
+    pub built: Vec<[f64; 3]>,
+    /// Skin, m.
+    pub skin: f64,
+    /// Pairs within the support at the last evaluation.
+    pub inside: usize,
+}
+
+impl PairList {
+    /// The list as data.
+    pub fn to_state(&self) -> PairState {
+        PairState {
+            i: self.i.clone(),
+            j: self.j.clone(),
+            w: self.w.clone(),
+            f: self.f.clone(),
+            built: self.built.clone(),
+            skin: self.skin,
+            inside: self.inside,
+        }
+    }
+
+    /// The list of `s` for `n` particles, its indices rebuilt as a build makes them. Refuses,
+    /// with what is wrong, a state that is not one a build could have made: arrays of unequal
+    /// lengths, a build for another particle count, pairs not sorted by their lower particle
+    /// or not lower < higher < n, a skin or a value that is not finite.
+    pub fn from_state(s: PairState, n: usize) -> Result<PairList, String> {
+        let m = s.i.len();
+        if s.j.len() != m || s.w.len() != m || s.f.len() != m {
+            return Err(format!(
+                "the pair arrays have {m}, {}, {} and {} entries",
+                s.j.len(),
+                s.w.len(),
+                s.f.len()
+            ));
+        }
+        if m == 0 && s.built.is_empty() {
+            return Ok(PairList::default());
+        }
+        if s.built.len() != n {
+            return Err(format!(
+                "the pairs were built for {} particles, the state has {n}",
+                s.built.len()
+            ));
+        }
+        if u32::try_from(m).is_err() || u32::try_from(n).is_err() || s.inside > m {
+            return Err(format!("{m} pairs, {} inside, for {n} particles", s.inside));
+        }
+        for q in 0..m {
+            let (i, j) = (s.i[q] as usize, s.j[q] as usize);
+            if !(i < j && j < n) || (q > 0 && s.i[q - 1] > s.i[q]) {
+                return Err(format!("pair {q} ({i}, {j}) is out of order or range"));
+            }
+        }
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !(s.skin.is_finite()
+            && s.skin >= 0.0
+            && finite(&s.w)
+            && finite(&s.f)
+            && s.built.iter().all(|b| finite(b)))
+        {
+            return Err("a kernel value, position or the skin is not finite".into());
+        }
+        let (own, rev_start, rev) = indices(&s.i, &s.j, n);
+        Ok(PairList {
+            i: s.i,
+            j: s.j,
+            w: s.w,
+            f: s.f,
+            own,
+            rev_start,
+            rev,
+            built: s.built,
+            skin: s.skin,
+            inside: s.inside,
+        })
+    }
 }
 
 /// Bounding box of displacements (min x, max x, min y, max y) and the largest growth of a
@@ -371,23 +486,7 @@ impl PairList {
             pw.push(w);
             pf.push(f);
         }
-        let mut own = vec![0u32; n + 1];
-        let mut rev_start = vec![0u32; n + 1];
-        for (&i, &j) in pi.iter().zip(&pj) {
-            own[i as usize + 1] += 1;
-            rev_start[j as usize + 1] += 1;
-        }
-        for k in 0..n {
-            own[k + 1] += own[k];
-            rev_start[k + 1] += rev_start[k];
-        }
-        let mut fill = rev_start.clone();
-        let mut rev = vec![0u32; total];
-        for (q, &j) in pj.iter().enumerate() {
-            let s = &mut fill[j as usize];
-            rev[*s as usize] = q as u32;
-            *s += 1;
-        }
+        let (own, rev_start, rev) = indices(&pi, &pj, n);
         let inside = pw.iter().filter(|&&w| w > 0.0).count();
         PairList {
             i: pi,
