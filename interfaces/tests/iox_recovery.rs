@@ -159,3 +159,36 @@ fn a_service_left_with_a_half_written_static_part_is_recreated() {
     let (run, topic) = hung_service("half", Left::UnfinishedStatic(40));
     works(&run, &topic);
 }
+
+/// A process killed between creating a segment and sizing it, the moment before the next
+/// process starts: that process waits until the segment is as old as the creation timeout and
+/// removes it, instead of leaving it to iceoryx2's dead-node cleanup, which waited on it for ever
+/// (a CI run hung 60 s in a node creation right after such a kill).
+#[test]
+fn a_young_never_sized_segment_is_waited_for_then_removed() {
+    let g = &iceoryx2::config::Config::global_config().global;
+    let seg = std::path::Path::new("/dev/shm").join(format!(
+        "{}seaice-test-young-{}.dynamic",
+        g.prefix,
+        std::process::id()
+    ));
+    std::fs::write(&seg, b"").unwrap();
+    std::fs::set_permissions(&seg, std::fs::Permissions::from_mode(0o200)).unwrap();
+    let run = RunId::new(format!("iox-young-{}", std::process::id())).unwrap();
+    let started = std::time::Instant::now();
+    let t = open(&run);
+    let took = started.elapsed();
+    let left = seg.exists();
+    let _ = std::fs::remove_file(&seg);
+    drop(t);
+    assert!(
+        !left,
+        "the unfinished segment {} is still there",
+        seg.display()
+    );
+    // It was young: removed only once it had aged past the creation timeout.
+    assert!(
+        took >= g.creation_timeout && took < g.creation_timeout + Duration::from_secs(5),
+        "{took:?}"
+    );
+}

@@ -134,28 +134,44 @@ const SHM_DIR: &str = "/dev/shm";
 /// when any node is created, opens the dynamic configuration of each service of a dead node and
 /// waits for an empty segment to grow, without a timeout: one such segment made every later
 /// node creation on the host hang for ever. A live creator truncates its segment right after
-/// creating it, so an old empty one has no owner. Runs before the node is created.
+/// creating it, so an old empty one has no owner. A young one (its creator killed a moment ago,
+/// or still at work) is waited for until it is as old as the creation timeout, then looked at
+/// again: a process started right after such a kill hung before. Runs before the node is
+/// created.
 fn remove_unfinished_segments(config: &iceoryx2::config::Config) {
     use std::os::unix::fs::PermissionsExt;
     let g = &config.global;
     let prefix = g.prefix.to_string();
-    let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
-        return;
+    let unfinished = || -> Vec<(std::path::PathBuf, std::fs::Metadata)> {
+        let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
+            return Vec::new();
+        };
+        entries
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+            .filter_map(|e| Some((e.path(), e.metadata().ok()?)))
+            .filter(|(_, m)| m.is_file() && m.len() == 0 && m.permissions().mode() & 0o777 == 0o200)
+            .collect()
     };
-    for entry in entries.flatten() {
-        if !entry.file_name().to_string_lossy().starts_with(&prefix) {
-            continue;
+    let remove = |path: &std::path::Path| match std::fs::remove_file(path) {
+        Ok(()) => tracing::info!("removed the never-initialised segment {}", path.display()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => tracing::warn!("cannot remove {}: {e}", path.display()),
+    };
+    let mut young = false;
+    for (path, meta) in unfinished() {
+        if older_than(&meta, g.creation_timeout) {
+            remove(&path);
+        } else {
+            young = true;
         }
-        let Ok(meta) = entry.metadata() else { continue };
-        let old = older_than(&meta, g.creation_timeout);
-        if meta.is_file() && meta.len() == 0 && meta.permissions().mode() & 0o777 == 0o200 && old {
-            match std::fs::remove_file(entry.path()) {
-                Ok(()) => tracing::info!(
-                    "removed the never-initialised segment {}",
-                    entry.path().display()
-                ),
-                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                Err(e) => tracing::warn!("cannot remove {}: {e}", entry.path().display()),
+    }
+    if young {
+        // Once: a live creator has sized its segment by then.
+        std::thread::sleep(g.creation_timeout + Duration::from_millis(50));
+        for (path, meta) in unfinished() {
+            if older_than(&meta, g.creation_timeout) {
+                remove(&path);
             }
         }
     }
