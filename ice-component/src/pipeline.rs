@@ -319,7 +319,8 @@ impl Dynamics {
     }
 
     /// Takes up a state from [`Dynamics::state`] for `n` particles; refuses (saying why) a
-    /// pair list no build could have made, leaving the dynamics as they were.
+    /// pair list no build could have made, leaving the dynamics as they were (every check comes
+    /// before the first change).
     pub fn restore(&mut self, s: DynamicsState, n: usize) -> Result<(), String> {
         if !(s.vol.is_empty() || s.vol.len() == n) {
             return Err(format!(

@@ -230,6 +230,11 @@ pub fn encode(c: &Checkpoint) -> Vec<u8> {
 fn encode_as(c: &Checkpoint, id: &str) -> Vec<u8> {
     let body = bincode::serde::encode_to_vec(c, bincode::config::standard())
         .expect("the checkpoint types serialize (no maps with non-string keys, no skipped fields)");
+    frame(id, &body)
+}
+
+/// A checkpoint file around the encoded `body`, written by build `id`.
+fn frame(id: &str, body: &[u8]) -> Vec<u8> {
     let id = &id.as_bytes()[..id.len().min(u16::MAX as usize)];
     let mut out = Vec::with_capacity(MAGIC.len() + 18 + id.len() + body.len());
     out.extend_from_slice(MAGIC);
@@ -237,7 +242,7 @@ fn encode_as(c: &Checkpoint, id: &str) -> Vec<u8> {
     out.extend_from_slice(&(id.len() as u16).to_le_bytes());
     out.extend_from_slice(id);
     out.extend_from_slice(&(body.len() as u64).to_le_bytes());
-    out.extend_from_slice(&body);
+    out.extend_from_slice(body);
     let crc = crc32fast::hash(&out[MAGIC.len()..]);
     out.extend_from_slice(&crc.to_le_bytes());
     out
@@ -397,41 +402,39 @@ pub fn write(dir: &Path, c: &Checkpoint) -> Result<PathBuf, CheckpointError> {
     Ok(path)
 }
 
-/// The checkpoints in `dir` and the temporary files of writes that were cut short (a kill
-/// between creating and renaming): every file of a checkpoints folder that seaice made.
-pub fn list_with_leftovers(dir: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = list(dir).into_iter().map(|(_, p)| p).collect();
-    v.extend(
-        std::fs::read_dir(dir)
-            .into_iter()
-            .flatten()
-            .flatten()
-            .filter(|e| {
-                let name = e.file_name().to_string_lossy().into_owned();
-                name.strip_prefix(".step-")
-                    .and_then(|r| r.strip_suffix(".ckpt.tmp"))
-                    .is_some_and(|n| n.parse::<u64>().is_ok())
-            })
-            .map(|e| e.path()),
-    );
-    v
-}
-
-/// The checkpoints in `dir`, by step.
-pub fn list(dir: &Path) -> Vec<(u64, PathBuf)> {
-    let mut v: Vec<(u64, PathBuf)> = std::fs::read_dir(dir)
+/// The files of a checkpoints folder that seaice made: each checkpoint with its step, and each
+/// temporary file of a write cut short (a kill between creating and renaming) with `None`.
+fn entries(dir: &Path) -> Vec<(Option<u64>, PathBuf)> {
+    std::fs::read_dir(dir)
         .into_iter()
         .flatten()
         .flatten()
         .filter_map(|e| {
             let name = e.file_name().to_string_lossy().into_owned();
-            let step = name
-                .strip_prefix("step-")?
-                .strip_suffix(".ckpt")?
-                .parse()
-                .ok()?;
-            Some((step, e.path()))
+            if let Some(step) = name
+                .strip_prefix("step-")
+                .and_then(|r| r.strip_suffix(".ckpt"))
+            {
+                return Some((Some(step.parse().ok()?), e.path()));
+            }
+            let tmp = name.strip_prefix(".step-")?.strip_suffix(".ckpt.tmp")?;
+            tmp.parse::<u64>().ok()?;
+            Some((None, e.path()))
         })
+        .collect()
+}
+
+/// The checkpoints in `dir` and the temporary files of writes that were cut short: every file
+/// of a checkpoints folder that seaice made.
+pub fn list_with_leftovers(dir: &Path) -> Vec<PathBuf> {
+    entries(dir).into_iter().map(|(_, p)| p).collect()
+}
+
+/// The checkpoints in `dir`, by step.
+pub fn list(dir: &Path) -> Vec<(u64, PathBuf)> {
+    let mut v: Vec<(u64, PathBuf)> = entries(dir)
+        .into_iter()
+        .filter_map(|(step, p)| Some((step?, p)))
         .collect();
     v.sort();
     v
@@ -499,19 +502,6 @@ mod tests {
         assert_eq!(d.step, 3);
     }
 
-    /// A file as another build writes it: its id, any body, a valid CRC.
-    fn foreign(id: &str, body: &[u8]) -> Vec<u8> {
-        let mut out = MAGIC.to_vec();
-        out.extend_from_slice(&FORMAT.to_le_bytes());
-        out.extend_from_slice(&(id.len() as u16).to_le_bytes());
-        out.extend_from_slice(id.as_bytes());
-        out.extend_from_slice(&(body.len() as u64).to_le_bytes());
-        out.extend_from_slice(body);
-        let crc = crc32fast::hash(&out[MAGIC.len()..]);
-        out.extend_from_slice(&crc.to_le_bytes());
-        out
-    }
-
     #[test]
     fn another_build_or_format_is_refused_by_name() {
         let ours = build_id();
@@ -530,7 +520,7 @@ mod tests {
         );
         // Another layout of the body altogether: still the build's name, not a decode error.
         let e = decode(
-            &foreign("9.9.9+elsewhere", &[0xff; 64]),
+            &frame("9.9.9+elsewhere", &[0xff; 64]),
             Path::new("new.ckpt"),
         )
         .unwrap_err();
@@ -539,7 +529,7 @@ mod tests {
             "{e}"
         );
         // Our id with a body that is not a checkpoint: a decode error naming the file.
-        let e = decode(&foreign(&ours, &[0xff; 64]), Path::new("bad.ckpt")).unwrap_err();
+        let e = decode(&frame(&ours, &[0xff; 64]), Path::new("bad.ckpt")).unwrap_err();
         assert!(matches!(e, CheckpointError::Decode { .. }), "{e}");
         assert!(
             e.to_string()

@@ -102,7 +102,7 @@ pub fn launch(
     let out_dir = out.dir.clone().unwrap_or_else(|| fresh_out(path));
     let first_step = match restart {
         Some(r) => {
-            let step = read_restart(r, path, &scene)?.step;
+            let step = read_restart(r, &scene, &super::record::scene_file_hash(path)?)?.step;
             refuse_restart_in_forced(r, &out_dir, out.force)?;
             step
         }
@@ -727,18 +727,16 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
     }
 }
 
-/// The checkpoint at `restart`, checked against the scene at `path` (its text hash) and its
-/// steps.
-pub fn read_restart(restart: &Path, path: &Path, scene: &CoupledScene) -> Result<Checkpoint> {
+/// The checkpoint at `restart`, checked against `scene` (whose text hash is `hash`: see
+/// [`super::record::scene_file_hash`]), its schedule and its steps.
+pub fn read_restart(restart: &Path, scene: &CoupledScene, hash: &str) -> Result<Checkpoint> {
     let ck = super::checkpoint::read(restart)?;
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading the scene {}", path.display()))?;
     super::checkpoint::check_fits(
         &ck,
         restart,
         super::checkpoint::SceneKey {
-            path,
-            hash: &super::record::scene_hash(&text),
+            path: &scene.path,
+            hash,
             start_s: scene.start_s,
             interval_s: scene.coupling_interval_s,
             steps: scene.steps(),
@@ -775,10 +773,11 @@ pub fn run_ice_role(
     let scene = load(path, steps)?;
     let mut model = build_model(&scene)?;
     let dir = out.dir.clone().unwrap_or_else(|| fresh_out(path));
+    let hash = super::record::scene_file_hash(path)?;
     // Read (and checked) before the output folder is made: --force may empty it.
     let restart = match restart {
         Some(r) => {
-            let ck = read_restart(r, path, &scene)?;
+            let ck = read_restart(r, &scene, &hash)?;
             refuse_restart_in_forced(r, &dir, out.force)?;
             model.restore(ck.model).with_context(|| {
                 format!("{} does not fit the scene {}", r.display(), path.display())
@@ -787,8 +786,6 @@ pub fn run_ice_role(
         }
         None => None,
     };
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading the scene {}", path.display()))?;
     let mut output = RunOutput::create(
         &dir,
         out.force,
@@ -825,7 +822,7 @@ pub fn run_ice_role(
         checkpoints: scene.checkpoint_every.map(|every| Checkpoints {
             dir: dir.join(CHECKPOINTS),
             every,
-            scene_hash: super::record::scene_hash(&text),
+            scene_hash: hash,
         }),
     };
     let mut first_step = 0;

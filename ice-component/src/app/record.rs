@@ -41,6 +41,13 @@ pub fn run_metadata(
     Ok(m)
 }
 
+/// [`scene_hash`] of the scene file at `path`.
+pub fn scene_file_hash(path: &Path) -> Result<String> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading the scene {}", path.display()))?;
+    Ok(scene_hash(&text))
+}
+
 /// The hash a recording stores of its scene's text (FNV-1a 64, hex).
 pub fn scene_hash(text: &str) -> String {
     format!("{:016x}", interfaces::codec::fnv1a64(text.as_bytes()))

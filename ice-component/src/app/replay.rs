@@ -115,7 +115,9 @@ pub fn run_replay(choice: &ReplayChoice, bus: &BusChoice, out: &OutChoice) -> Re
     }
     if let Some(r) = &choice.restart {
         let cs = super::coupled_run::load(&scene, Some(plan.scheduled_steps))?;
-        let step = super::coupled_run::read_restart(r, &scene, &cs)?.step;
+        let step =
+            super::coupled_run::read_restart(r, &cs, &super::record::scene_file_hash(&scene)?)?
+                .step;
         plan.start_at(step).with_context(|| {
             format!(
                 "{} cannot replay from {}",

@@ -683,10 +683,8 @@ fn diagnostics(
     let rho = model.thermo.rho_ice;
     let (mut area, mut thickest) = (0.0, 0.0_f64);
     for i in 0..p.len() {
-        if p.thickness[i] > 0.0 {
-            area += p.mass[i] / (rho * p.thickness[i]);
-            thickest = thickest.max(p.thickness[i]);
-        }
+        area += p.ice_area(i, rho);
+        thickest = thickest.max(p.thickness[i]);
     }
     let mass = p.total_mass();
     serde_json::json!({
@@ -793,15 +791,7 @@ pub fn feedback(
     }
     let dep_gone = Deposit::new(&gone, kernel, g);
     let rho = model.thermo.rho_ice;
-    let area: Vec<f64> = (0..p.len())
-        .map(|k| {
-            if p.thickness[k] > 0.0 {
-                p.mass[k] / (rho * p.thickness[k])
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let area: Vec<f64> = (0..p.len()).map(|k| p.ice_area(k, rho)).collect();
     let ice_area = dep.sum(|k| area[k]);
     let conc: Vec<f64> = ice_area
         .iter()

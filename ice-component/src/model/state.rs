@@ -103,15 +103,10 @@ impl IceModel {
                 "the particle identities are not all below the next one ({next})"
             )));
         }
-        let mut dynamics = crate::pipeline::Dynamics::new(
-            self.dynamics.params.clone(),
-            self.dynamics.domain.clone(),
-        )
-        .map_err(|e| StateMismatch(e.to_string()))?;
-        dynamics
+        // The last check: `Dynamics::restore` changes nothing when it refuses.
+        self.dynamics
             .restore(s.dynamics, n)
             .map_err(|e| StateMismatch(format!("the neighbour list: {e}")))?;
-        self.dynamics = dynamics;
         self.particles = s.particles;
         self.columns = s.columns;
         self.last = s.last;

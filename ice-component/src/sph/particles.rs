@@ -144,6 +144,15 @@ impl Particles {
         before - self.len()
     }
 
+    /// Ice area of particle `k`, m²: m/(ρ_i h), 0 for a particle without thickness.
+    pub fn ice_area(&self, k: usize, rho_ice: f64) -> f64 {
+        if self.thickness[k] > 0.0 {
+            self.mass[k] / (rho_ice * self.thickness[k])
+        } else {
+            0.0
+        }
+    }
+
     /// Total mass, kg (summed in particle order).
     pub fn total_mass(&self) -> f64 {
         self.mass.iter().sum()
