@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use anyhow::{Result, bail};
 use clap::{Args, Parser, Subcommand};
-use ice_component::app::coupled::{BusChoice, DEFAULT_TIMEOUT_S};
+use ice_component::app::coupled::{BusChoice, DEFAULT_TIMEOUT_S, ZenohSecurity};
 use ice_component::app::coupled_run::{default_scene, launch, run_ice_role};
 use ice_component::app::forcing_roles::run_role;
 use ice_component::app::inspect::run_inspect;
@@ -16,6 +16,7 @@ use ice_component::app::record::run_recorder;
 use ice_component::app::replay::{ReplayChoice, run_replay};
 use ice_component::app::scene_run::{OutChoice, check_scene, run_scene};
 use ice_component::coupling::peers::Role;
+use interfaces::transport::zenoh::TlsFiles;
 use interfaces::{Backend, RunId};
 
 #[derive(Parser, Debug)]
@@ -75,9 +76,28 @@ struct Bus {
     /// zenoh: endpoints to listen on (default: an ephemeral loopback port).
     #[arg(long)]
     listen: Vec<String>,
-    /// zenoh: endpoints to connect to.
+    /// zenoh: endpoints to connect to (with no --listen: client mode, routed by that peer).
     #[arg(long)]
     connect: Vec<String>,
+    /// zenoh TLS: the certificate authority (PEM) every process's certificate is signed by.
+    #[arg(long, requires_all = ["tls_cert", "tls_key"])]
+    tls_ca: Option<PathBuf>,
+    /// zenoh TLS: this process's certificate (PEM).
+    #[arg(long, requires_all = ["tls_ca", "tls_key"])]
+    tls_cert: Option<PathBuf>,
+    /// zenoh TLS: this process's private key (PEM).
+    #[arg(long, requires_all = ["tls_ca", "tls_cert"])]
+    tls_key: Option<PathBuf>,
+    /// zenoh: allow plain TCP endpoints off the loopback interface (no encryption, no
+    /// authentication: anyone who reaches the port can stop the run).
+    #[arg(long)]
+    insecure: bool,
+    /// zenoh: let peers tell each other of further peers (gossip scouting; off by default).
+    #[arg(long)]
+    gossip: bool,
+    /// zenoh: a configuration file (JSON5) to start from, e.g. with access control rules.
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
     /// Longest wait for any message, seconds (0.1 to 86400; default 60).
     #[arg(long, value_parser = parse_timeout)]
     timeout: Option<f64>,
@@ -94,6 +114,19 @@ impl Bus {
             run,
             listen: self.listen.clone(),
             connect: self.connect.clone(),
+            security: ZenohSecurity {
+                tls: match (&self.tls_ca, &self.tls_cert, &self.tls_key) {
+                    (Some(ca), Some(cert), Some(key)) => Some(TlsFiles {
+                        ca: ca.clone(),
+                        cert: cert.clone(),
+                        key: key.clone(),
+                    }),
+                    _ => None,
+                },
+                insecure: self.insecure,
+                gossip: self.gossip,
+                config_file: self.zenoh_config.clone(),
+            },
             timeout: Duration::from_secs_f64(self.timeout.unwrap_or(DEFAULT_TIMEOUT_S)),
             recorded: false,
         })
@@ -123,6 +156,18 @@ impl Bus {
         }
         if self.timeout.is_some() {
             v.push("--timeout");
+        }
+        for (given, flag) in [
+            (self.tls_ca.is_some(), "--tls-ca"),
+            (self.tls_cert.is_some(), "--tls-cert"),
+            (self.tls_key.is_some(), "--tls-key"),
+            (self.insecure, "--insecure"),
+            (self.gossip, "--gossip"),
+            (self.zenoh_config.is_some(), "--zenoh-config"),
+        ] {
+            if given {
+                v.push(flag);
+            }
         }
         v
     }

@@ -683,7 +683,9 @@ fn iceoryx2_fresh_start_cleans_nodes_killed_during_start_up() {
         "a dead node taken for a live one:\n{text}"
     );
     assert!(
-        text.contains(&format!("no message on seaice/{run}/ocean/handshake")),
+        text.contains(&format!(
+            "nothing from the ocean on seaice/{run}/ocean/handshake"
+        )),
         "{text}"
     );
     let _ = std::fs::remove_dir_all(&out_base);

@@ -146,13 +146,28 @@ def w_grid(g):
     return struct.pack("<I", kind) + b"".join(struct.pack("<d", g[k]) for k in keys) + struct.pack("<II", g["nx"], g["ny"])
 
 
+def w_f64_array(data):
+    """u64 byte length, then the values as little-endian f64 (numpy arrays without a loop)."""
+    if hasattr(data, "astype"):
+        raw = data.astype("<f8", copy=False).tobytes()
+    else:
+        data = list(data)
+        raw = struct.pack(f"<{len(data)}d", *data)
+    return struct.pack("<Q", len(raw)) + raw
+
+
+def grid_id(g):
+    """The header's grid_id of a body with grid `g` (None: 0)."""
+    return fnv1a64(w_grid(g)) if g else 0
+
+
 def encode(msg):
     """Encodes a message given as the dict `decode` returns (grid_id is recomputed)."""
     h, kind, body = msg["header"], msg["kind"], msg["body"]
     grid = body.get("grid") if kind != "Control" else None
-    grid_id = fnv1a64(w_grid(grid)) if grid else 0
+    gid = grid_id(grid)
     out = MAGIC + struct.pack("<I", SCHEMA_VERSION) + w_string(h["run"]) + w_string(h["producer"])
-    out += struct.pack("<QdQ", h["step"], h["model_time_s"], grid_id)
+    out += struct.pack("<QdQ", h["step"], h["model_time_s"], gid)
     out += struct.pack("<I", BODY_KINDS.index(kind))
     if kind == "Handshake":
         for lst in (body["provides"], body["needs"]):
@@ -169,9 +184,7 @@ def encode(msg):
     else:
         out += w_grid(grid) + struct.pack("<Q", len(body["fields"]))
         for f in body["fields"]:
-            data = list(f["data"])
-            out += w_string(f["name"]) + w_string(f["unit"])
-            out += struct.pack("<Q", 8 * len(data)) + struct.pack(f"<{len(data)}d", *data)
+            out += w_string(f["name"]) + w_string(f["unit"]) + w_f64_array(f["data"])
     return out
 
 

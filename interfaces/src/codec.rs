@@ -196,7 +196,13 @@ pub fn check_preamble(bytes: &[u8]) -> Result<(), DecodeError> {
 pub fn decode(bytes: &[u8]) -> Result<Message, DecodeError> {
     check_preamble(bytes)?;
     let (msg, used): (Message, usize) = bincode::serde::borrow_decode_from_slice(bytes, config())
-        .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+        .map_err(|e| match e {
+        bincode::error::DecodeError::UnexpectedEnd { additional } => DecodeError::Truncated {
+            len: bytes.len(),
+            missing: additional,
+        },
+        e => DecodeError::Malformed(e.to_string()),
+    })?;
     if used != bytes.len() {
         return Err(DecodeError::TrailingBytes {
             extra: bytes.len() - used,

@@ -161,7 +161,18 @@ pub enum DecodeError {
         /// Supported.
         supported: u32,
     },
-    /// bincode could not decode the layout (truncated, bad enum tag, bad UTF-8, over a bound).
+    /// The bytes end inside the message: its layout needs at least `missing` more bytes than the
+    /// `len` given (a message cut in transit or a short read).
+    #[error(
+        "truncated message: {len} bytes given, its layout needs at least {missing} more (cut in transit?)"
+    )]
+    Truncated {
+        /// Bytes given.
+        len: usize,
+        /// At least this many more are needed.
+        missing: usize,
+    },
+    /// bincode could not decode the layout (bad enum tag, bad UTF-8, over a bound).
     #[error("malformed message: {0}")]
     Malformed(String),
     /// Bytes left after the message.

@@ -20,8 +20,21 @@ pub const MODEL_TIME_TOLERANCE_S: f64 = 1e-6;
 /// A message that is valid on its own but not the one the protocol expects now.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ProtocolError {
-    /// Another step than the expected one.
-    #[error("{topic}: expected step {expected}, received step {found}")]
+    /// A later step than the expected one: the expected step's message never arrived (a
+    /// publisher that drops messages under congestion; see `docs/protocol.md`).
+    #[error(
+        "{topic}: step {expected} was lost: received step {found} while waiting for it (publish with reliable delivery and congestion control Block; docs/protocol.md)"
+    )]
+    Lost {
+        /// The topic.
+        topic: String,
+        /// The step waited for.
+        expected: u64,
+        /// The step that came.
+        found: u64,
+    },
+    /// An earlier step than the expected one (a repeat).
+    #[error("{topic}: expected step {expected}, received step {found} again")]
     Step {
         /// The topic.
         topic: String,
@@ -119,6 +132,13 @@ pub fn check_step_message(
     schedule: &Schedule,
     grid: &Grid,
 ) -> Result<(), ProtocolError> {
+    if msg.header.step > step {
+        return Err(ProtocolError::Lost {
+            topic: topic.to_owned(),
+            expected: step,
+            found: msg.header.step,
+        });
+    }
     if msg.header.step != step {
         return Err(ProtocolError::Step {
             topic: topic.to_owned(),
@@ -180,19 +200,39 @@ mod tests {
     }
 
     #[test]
-    fn a_later_step_is_rejected_naming_both() {
+    fn a_later_step_is_named_as_the_expected_one_lost() {
         let (msg, s, g) = setup();
         let e = check_step_message(&msg, "t", 4, &s, &g).unwrap_err();
         assert!(matches!(
             e,
-            ProtocolError::Step {
+            ProtocolError::Lost {
                 expected: 4,
                 found: 5,
                 ..
             }
         ));
         assert!(
-            e.to_string().contains("expected step 4, received step 5"),
+            e.to_string()
+                .contains("step 4 was lost: received step 5 while waiting for it"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn an_earlier_step_is_a_repeat_naming_both() {
+        let (msg, s, g) = setup();
+        let e = check_step_message(&msg, "t", 6, &s, &g).unwrap_err();
+        assert!(matches!(
+            e,
+            ProtocolError::Step {
+                expected: 6,
+                found: 5,
+                ..
+            }
+        ));
+        assert!(
+            e.to_string()
+                .contains("expected step 6, received step 5 again"),
             "{e}"
         );
     }

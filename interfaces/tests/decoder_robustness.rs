@@ -82,11 +82,21 @@ fn every_truncation_is_an_error() {
         assert_eq!(codec::decode(&bytes).unwrap(), msg);
         for n in 0..bytes.len() {
             let r = codec::decode(&bytes[..n]);
-            assert!(
-                r.is_err(),
-                "truncation to {n} of {} bytes decoded",
-                bytes.len()
-            );
+            // Past the 8-byte preamble a cut is named as such, with the bytes it lacks: at
+            // least one, at most what was cut off (a length prefix read whole says exactly
+            // how much its item needs, which can be less than the rest of the message).
+            match r {
+                Err(DecodeError::TooShort { len, .. }) if n < 8 => assert_eq!(len, n),
+                Err(DecodeError::Truncated { len, missing }) if n >= 8 => {
+                    assert_eq!(len, n);
+                    assert!(
+                        (1..=bytes.len() - n).contains(&missing),
+                        "cut to {n} of {}: missing {missing}",
+                        bytes.len()
+                    );
+                }
+                other => panic!("truncation to {n} of {} bytes: {other:?}", bytes.len()),
+            }
         }
         let mut longer = bytes.clone();
         longer.push(0);

@@ -160,6 +160,9 @@ pub fn launch(
         if let Some(n) = steps {
             v.extend(["--steps".into(), n.to_string().into()]);
         }
+        if bus.transport == Backend::Zenoh {
+            v.extend(bus.security.flags());
+        }
         if record && role != "record" {
             v.push("--recorded".into());
         }

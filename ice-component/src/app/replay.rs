@@ -193,6 +193,7 @@ pub fn run_replay(choice: &ReplayChoice, bus: &BusChoice, out: &OutChoice) -> Re
             None => format!("tcp/127.0.0.1:{}", super::coupled_run::free_port()?),
         };
         args.extend(["--listen".into(), OsString::from(&hub)]);
+        args.extend(bus.security.flags());
         peer_bus.listen = Vec::new();
         peer_bus.connect = vec![hub];
     }

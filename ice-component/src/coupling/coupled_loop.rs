@@ -107,6 +107,20 @@ pub enum CoupledError {
         /// The ice's first step.
         expected: u64,
     },
+    /// Nothing came from a peer for the whole timeout (and it was not seen to die).
+    #[error(
+        "nothing from the {peer} on {topic} within {timeout:?} (waiting for {waiting_for}): is it running with this run id? If it is, it stalled or its message was lost (publish with reliable delivery and congestion control Block; docs/protocol.md)"
+    )]
+    Silent {
+        /// Peer.
+        peer: ComponentName,
+        /// The topic(s) waited on.
+        topic: String,
+        /// What the ice waited for.
+        waiting_for: String,
+        /// How long.
+        timeout: Duration,
+    },
     /// A peer aborted.
     #[error("the {peer} aborted the run: {reason}")]
     Aborted {
@@ -190,6 +204,12 @@ impl CoupledError {
                 peer: peer.clone(),
                 waiting_for,
                 source: Box::new(e),
+            },
+            TransportError::Timeout { timeout, topic } => CoupledError::Silent {
+                peer: peer.clone(),
+                topic,
+                waiting_for,
+                timeout,
             },
             e => CoupledError::Transport(e),
         }

@@ -109,6 +109,9 @@ pub enum TransportError {
         /// What is wrong.
         why: String,
     },
+    /// The transport's settings are not acceptable (an endpoint, a certificate file).
+    #[error("{0}")]
+    Config(String),
     /// The backend failed.
     #[error("{backend}: {what}")]
     Backend {
@@ -291,6 +294,11 @@ pub trait Transport {
     fn subscriber(&mut self, topic: &Topic) -> Result<Box<dyn Subscriber>, TransportError>;
     /// Liveness of another component of the same run.
     fn peer_state(&mut self, peer: &ComponentName) -> Result<PeerState, TransportError>;
+    /// Network endpoints this transport listens on, for other processes to connect to (zenoh:
+    /// e.g. `tcp/127.0.0.1:40123`); empty for backends without any.
+    fn endpoints(&self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 /// `Err(Interrupted)` once SIGINT or SIGTERM has been received.
