@@ -629,7 +629,7 @@ mod tests {
                     t_air_k = 263.15\nq_air_kg_kg = 0.001\ncloud_fraction = 0.3\n";
         let a = parse(base).validate(scenes()).unwrap();
         assert!(!a.provides().contains(&"sw_down"));
-        let g = interfaces::testkit::cartesian_grid(3, 2);
+        let g = seaice_tests::testkit::cartesian_grid(3, 2);
         let set = a.fields(&g, 0.0);
         assert_eq!(set.get("u_wind").unwrap().data, vec![3.0; 6]);
         assert_valid(set);

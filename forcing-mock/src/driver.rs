@@ -637,8 +637,8 @@ mod tests {
 
     #[test]
     fn budgets_of_equal_feedback_are_equal_bits() {
-        let g = interfaces::testkit::bohai_grid();
-        let fb = interfaces::testkit::field_set(Direction::IceToOcean, &g, 5, 7);
+        let g = seaice_tests::testkit::bohai_grid();
+        let fb = seaice_tests::testkit::field_set(Direction::IceToOcean, &g, 5, 7);
         let run = || {
             let mut b = FeedbackBudget::default();
             b.add(&fb, None, 3600.0);

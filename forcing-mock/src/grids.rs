@@ -301,7 +301,7 @@ mod tests {
 
     #[test]
     fn cartesian_nodes_unproject_to_the_origin() {
-        let g = interfaces::testkit::cartesian_grid(3, 2);
+        let g = seaice_tests::testkit::cartesian_grid(3, 2);
         let p = node_lon_lat(&g);
         assert_eq!(p.len(), 6);
         assert_eq!(p[0], (121.35, 40.5));

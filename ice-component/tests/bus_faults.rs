@@ -26,9 +26,9 @@ use interfaces::protocol::describe_grid;
 use interfaces::transport::{self, TransportConfig, zenoh::ZenohConfig};
 use interfaces::{
     Backend, Body, ComponentName, Control, Direction, Field, FieldSet, FieldSpec, Grid, Handshake,
-    Message, Publisher, RunId, Stream, Subscriber, Topic, Transport, catalogue, codec, testkit,
+    Message, Publisher, RunId, Stream, Subscriber, Topic, Transport, catalogue, codec,
 };
-use seaice_tests::{Proc, unique_run_id};
+use seaice_tests::{Proc, testkit, unique_run_id};
 
 mod common;
 
@@ -446,7 +446,7 @@ fn ice_rejects_forcing(backend: Backend, fault: Fault, expected: &dyn Fn(&Grid) 
 
 pub fn forcing_of_the_wrong_step_is_rejected(backend: Backend) {
     ice_rejects_forcing(backend, Fault::Step, &|_| {
-        "expected step 0, received step 1".into()
+        "step 0 was lost: received step 1 while waiting for it".into()
     });
 }
 

@@ -5,7 +5,18 @@
 //! catalogue's, or whose values leave the accepted range is rejected when decoded. The ranges are
 //! wide sanity bounds that catch unit mistakes (°C sent as K, cm/s as m/s), not physics limits.
 
-use crate::message::Direction;
+use crate::message::{Direction, FieldSpec};
+
+impl FieldSpec {
+    /// The spec of a catalogue entry.
+    pub fn of(q: &Quantity) -> FieldSpec {
+        FieldSpec {
+            direction: q.direction,
+            name: q.name.to_owned(),
+            unit: q.unit.to_owned(),
+        }
+    }
+}
 
 /// One entry of the catalogue.
 #[derive(Clone, Copy, Debug, PartialEq)]

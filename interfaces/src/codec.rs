@@ -19,16 +19,9 @@ use crate::message::{
 };
 use crate::topic::Topic;
 
-/// Largest encoded message accepted, bytes (1 GiB).
-pub const MAX_MESSAGE_BYTES: usize = 1 << 30;
-/// Most fields in one set, or field specs in one handshake list.
-pub const MAX_FIELDS: usize = 64;
-/// Longest name (field, unit, run id, component), bytes.
-pub const MAX_NAME_LEN: usize = 64;
-/// Longest abort reason, bytes.
-pub const MAX_REASON_LEN: usize = 4096;
-/// Bytes of the fixed start every message has (magic + schema version).
-pub const PREAMBLE_LEN: usize = 8;
+pub use crate::limits::{
+    MAX_FIELDS, MAX_MESSAGE_BYTES, MAX_NAME_LEN, MAX_REASON_LEN, PREAMBLE_LEN, fnv1a64,
+};
 
 type WireConfig = bincode::config::Configuration<LittleEndian, Fixint, NoLimit>;
 
@@ -46,20 +39,9 @@ fn bincode_size<T: serde::Serialize>(value: &T, cfg: impl Config) -> Result<usiz
     Ok(w.bytes_written)
 }
 
-/// Identifier of a grid: FNV-1a 64-bit hash of its encoded bytes.
+/// Identifier of a grid: FNV-1a 64-bit hash of its encoded bytes ([`Grid::id`]).
 pub fn grid_id(grid: &Grid) -> u64 {
-    let bytes = bincode::serde::encode_to_vec(grid, config()).unwrap_or_default();
-    fnv1a64(&bytes)
-}
-
-/// FNV-1a 64-bit hash (offset basis 0xcbf29ce484222325, prime 0x100000001b3).
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
+    grid.id()
 }
 
 /// Size of the encoded message in bytes (no validation).
@@ -192,17 +174,33 @@ pub fn check_preamble(bytes: &[u8]) -> Result<(), DecodeError> {
     Ok(())
 }
 
+/// The typed error of a bincode decoding failure of a `len`-byte message: a cut message lacks a
+/// plausible number of bytes; a length prefix that claims more than any message may hold is
+/// corruption, not a cut.
+fn malformed(e: bincode::error::DecodeError, len: usize) -> DecodeError {
+    match e {
+        bincode::error::DecodeError::UnexpectedEnd { additional }
+            if additional <= MAX_MESSAGE_BYTES.saturating_sub(len) =>
+        {
+            DecodeError::Truncated {
+                len,
+                missing: additional,
+            }
+        }
+        bincode::error::DecodeError::UnexpectedEnd { additional } => {
+            DecodeError::Malformed(format!(
+                "a length prefix claims {additional} bytes more than the {len} given, beyond the {MAX_MESSAGE_BYTES}-byte limit of a message"
+            ))
+        }
+        e => DecodeError::Malformed(e.to_string()),
+    }
+}
+
 /// Decodes and validates one message occupying all of `bytes`.
 pub fn decode(bytes: &[u8]) -> Result<Message, DecodeError> {
     check_preamble(bytes)?;
     let (msg, used): (Message, usize) = bincode::serde::borrow_decode_from_slice(bytes, config())
-        .map_err(|e| match e {
-        bincode::error::DecodeError::UnexpectedEnd { additional } => DecodeError::Truncated {
-            len: bytes.len(),
-            missing: additional,
-        },
-        e => DecodeError::Malformed(e.to_string()),
-    })?;
+        .map_err(|e| malformed(e, bytes.len()))?;
     if used != bytes.len() {
         return Err(DecodeError::TrailingBytes {
             extra: bytes.len() - used,
@@ -394,4 +392,37 @@ fn validate_field_set(dir: Direction, set: &FieldSet) -> Result<(), ValidationEr
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_grid_id_is_the_hash_of_the_grid_as_encoded() {
+        for g in [
+            Grid::LonLat {
+                lon0_deg: 119.5,
+                lat0_deg: 38.7,
+                dlon_deg: 1.0 / 30.0,
+                dlat_deg: 0.25,
+                nx: 91,
+                ny: 70,
+            },
+            Grid::Cartesian {
+                origin_lon_deg: 121.35,
+                origin_lat_deg: 40.5,
+                x0_m: -3.0,
+                y0_m: 2.5,
+                dx_m: 1000.0,
+                dy_m: 500.0,
+                nx: 2,
+                ny: 1,
+            },
+        ] {
+            let bytes = bincode::serde::encode_to_vec(&g, config()).unwrap();
+            assert_eq!(g.wire_bytes(), bytes);
+            assert_eq!(grid_id(&g), fnv1a64(&bytes));
+        }
+    }
 }

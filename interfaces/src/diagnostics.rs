@@ -12,7 +12,6 @@
 //! diagnostics to couple: they are not part of the coupling protocol.
 
 use crate::topic::{Stream, Topic};
-use crate::transport::TransportError;
 
 /// Largest diagnostics record, bytes.
 pub const MAX_BYTES: usize = 64 * 1024;
@@ -41,10 +40,20 @@ pub const SCHEMA: &str = r#"{
   "additionalProperties": {"type": ["number", "string", "integer", "object"]}
 }"#;
 
+/// Why a diagnostics record may not be sent.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("diagnostics on {topic}: {why}")]
+pub struct DiagnosticsError {
+    /// The topic.
+    pub topic: String,
+    /// What is wrong.
+    pub why: String,
+}
+
 /// Checks that `json` may go on `topic`: a diagnostics topic, a JSON object within
 /// [`MAX_BYTES`] with the three required members, `component` equal to the topic's producer.
-pub fn check(topic: &Topic, json: &str) -> Result<(), TransportError> {
-    let fail = |why: String| TransportError::Diagnostics {
+pub fn check(topic: &Topic, json: &str) -> Result<(), DiagnosticsError> {
+    let fail = |why: String| DiagnosticsError {
         topic: topic.to_string(),
         why,
     };

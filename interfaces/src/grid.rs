@@ -8,8 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ValidationError;
 
-/// Largest number of points a grid may have (2^25 ≈ 33.5 M; one f64 field is then 256 MiB).
-pub const MAX_GRID_POINTS: u64 = 1 << 25;
+pub use crate::limits::MAX_GRID_POINTS;
 
 /// Mean Earth radius used by the local Cartesian projection, m.
 pub const EARTH_RADIUS_M: f64 = 6_371_000.0;
@@ -59,6 +58,48 @@ pub enum Grid {
 }
 
 impl Grid {
+    /// The grid's bytes as they appear in a message body (wire-format.md, `Grid`): the kind as
+    /// a `u32`, then the parameters in order, all little-endian.
+    pub fn wire_bytes(&self) -> Vec<u8> {
+        let (kind, params, nx, ny): (u32, Vec<f64>, u32, u32) = match *self {
+            Grid::LonLat {
+                lon0_deg,
+                lat0_deg,
+                dlon_deg,
+                dlat_deg,
+                nx,
+                ny,
+            } => (0, vec![lon0_deg, lat0_deg, dlon_deg, dlat_deg], nx, ny),
+            Grid::Cartesian {
+                origin_lon_deg,
+                origin_lat_deg,
+                x0_m,
+                y0_m,
+                dx_m,
+                dy_m,
+                nx,
+                ny,
+            } => (
+                1,
+                vec![origin_lon_deg, origin_lat_deg, x0_m, y0_m, dx_m, dy_m],
+                nx,
+                ny,
+            ),
+        };
+        let mut b = kind.to_le_bytes().to_vec();
+        for p in params {
+            b.extend_from_slice(&p.to_le_bytes());
+        }
+        b.extend_from_slice(&nx.to_le_bytes());
+        b.extend_from_slice(&ny.to_le_bytes());
+        b
+    }
+
+    /// The grid's id, a header's `grid_id`: FNV-1a 64 of [`Grid::wire_bytes`].
+    pub fn id(&self) -> u64 {
+        crate::limits::fnv1a64(&self.wire_bytes())
+    }
+
     /// Number of columns and rows.
     pub fn shape(&self) -> (u32, u32) {
         match *self {

@@ -29,7 +29,7 @@ pub struct Header {
     pub step: u64,
     /// Model time t_k, seconds since 1970-01-01T00:00:00 UTC (an f64: exact for whole seconds).
     pub model_time_s: f64,
-    /// Identifier of the grid of the message's fields: [`crate::codec::grid_id`] of the grid
+    /// Identifier of the grid of the message's fields: [`Grid::id`] of the grid
     /// (FNV-1a 64 of its encoded bytes), 0 for messages without a grid.
     pub grid_id: u64,
 }
@@ -77,7 +77,7 @@ pub struct Field {
 pub struct FieldSet {
     /// The grid of every field in the set.
     pub grid: Grid,
-    /// The fields, at most [`crate::codec::MAX_FIELDS`], names unique.
+    /// The fields, at most [`crate::limits::MAX_FIELDS`], names unique.
     #[serde(deserialize_with = "wire::de_bounded_vec")]
     pub fields: Vec<Field>,
 }
@@ -100,17 +100,6 @@ pub struct FieldSpec {
     /// SI unit.
     #[serde(deserialize_with = "wire::de_name")]
     pub unit: String,
-}
-
-impl FieldSpec {
-    /// The spec of a catalogue entry.
-    pub fn of(q: &crate::catalogue::Quantity) -> FieldSpec {
-        FieldSpec {
-            direction: q.direction,
-            name: q.name.to_owned(),
-            unit: q.unit.to_owned(),
-        }
-    }
 }
 
 /// What a component announces before the run.
@@ -141,7 +130,7 @@ pub enum Control {
     Finish,
     /// The producer stops the run; the reason is for humans.
     Abort {
-        /// Why, at most [`crate::codec::MAX_REASON_LEN`] bytes.
+        /// Why, at most [`crate::limits::MAX_REASON_LEN`] bytes.
         #[serde(deserialize_with = "wire::de_reason")]
         reason: String,
     },
@@ -240,7 +229,7 @@ impl Message {
         model_time_s: f64,
         body: Body,
     ) -> Self {
-        let grid_id = body.grid().map_or(0, crate::codec::grid_id);
+        let grid_id = body.grid().map_or(0, Grid::id);
         Message {
             header: Header {
                 magic: MAGIC,

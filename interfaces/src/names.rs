@@ -6,6 +6,37 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
 
 use crate::error::NameError;
+use crate::limits::{MAX_NAME_LEN, MAX_REASON_LEN};
+
+struct BoundedStr(usize);
+
+impl<'de> serde::de::Visitor<'de> for BoundedStr {
+    type Value = String;
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "a UTF-8 string of at most {} bytes", self.0)
+    }
+    fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<String, E> {
+        if v.len() > self.0 {
+            return Err(E::custom(format_args!(
+                "string of {} bytes exceeds the limit of {} bytes",
+                v.len(),
+                self.0
+            )));
+        }
+        Ok(v.to_owned())
+    }
+}
+
+/// Deserializes a name (field name, unit, run id, component) of at most [`MAX_NAME_LEN`] bytes,
+/// borrowed from the input first so nothing longer is copied.
+pub fn de_name<'de, D: Deserializer<'de>>(d: D) -> Result<String, D::Error> {
+    d.deserialize_str(BoundedStr(MAX_NAME_LEN))
+}
+
+/// Deserializes a human-readable reason of at most [`MAX_REASON_LEN`] bytes.
+pub fn de_reason<'de, D: Deserializer<'de>>(d: D) -> Result<String, D::Error> {
+    d.deserialize_str(BoundedStr(MAX_REASON_LEN))
+}
 
 /// Longest run id accepted, in bytes.
 pub const MAX_RUN_ID_LEN: usize = 48;
@@ -64,7 +95,7 @@ impl Serialize for RunId {
 }
 impl<'de> Deserialize<'de> for RunId {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let s = crate::wire::de_name(d)?;
+        let s = de_name(d)?;
         Self::new(s).map_err(serde::de::Error::custom)
     }
 }
@@ -132,7 +163,7 @@ impl Serialize for ComponentName {
 }
 impl<'de> Deserialize<'de> for ComponentName {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let s = crate::wire::de_name(d)?;
+        let s = de_name(d)?;
         Self::new(s).map_err(serde::de::Error::custom)
     }
 }

@@ -179,17 +179,48 @@ pub fn check_step_message(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::names::RunId;
-    use crate::testkit;
+    use crate::message::{Body, Direction, Field, FieldSet};
+    use crate::names::{ComponentName, RunId};
 
+    /// 2000-01-24T00:40:00Z.
+    const START_S: f64 = 948_674_400.0;
+
+    fn cartesian_grid(nx: u32, ny: u32) -> Grid {
+        Grid::Cartesian {
+            origin_lon_deg: 121.35,
+            origin_lat_deg: 40.5,
+            x0_m: 0.0,
+            y0_m: 0.0,
+            dx_m: 1000.0,
+            dy_m: 1000.0,
+            nx,
+            ny,
+        }
+    }
+
+    /// The ocean's message of `step`: one `ssh` field on `grid`.
     fn setup() -> (Message, Schedule, Grid) {
         let run = RunId::new("p").unwrap();
-        let grid = testkit::cartesian_grid(4, 3);
-        let msg = testkit::ocean_message(&run, &grid, 2, 5, 1);
+        let grid = cartesian_grid(4, 3);
         let schedule = Schedule {
-            start_s: testkit::CASE_START_S,
+            start_s: START_S,
             interval_s: 3600.0,
         };
+        let set = FieldSet {
+            grid: grid.clone(),
+            fields: vec![Field {
+                name: "ssh".into(),
+                unit: "m".into(),
+                data: vec![0.5; grid.len()],
+            }],
+        };
+        let msg = Message::new(
+            &run,
+            &ComponentName::ocean(),
+            5,
+            schedule.time_of(5),
+            Body::fields(Direction::OceanToIce, set),
+        );
         (msg, schedule, grid)
     }
 
@@ -254,7 +285,7 @@ mod tests {
     #[test]
     fn another_grid_is_rejected_naming_both() {
         let (msg, s, _) = setup();
-        let other = testkit::cartesian_grid(4, 4);
+        let other = cartesian_grid(4, 4);
         let e = check_step_message(&msg, "t", 5, &s, &other).unwrap_err();
         let text = e.to_string();
         assert!(matches!(e, ProtocolError::Grid { .. }), "{text}");

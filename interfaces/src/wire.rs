@@ -10,37 +10,9 @@ use serde::{Deserialize, Serializer};
 use std::fmt;
 use std::marker::PhantomData;
 
-use crate::codec::{MAX_FIELDS, MAX_NAME_LEN, MAX_REASON_LEN};
-use crate::grid::MAX_GRID_POINTS;
+use crate::limits::{MAX_FIELDS, MAX_GRID_POINTS};
 
-struct BoundedStr(usize);
-
-impl<'de> Visitor<'de> for BoundedStr {
-    type Value = String;
-    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "a UTF-8 string of at most {} bytes", self.0)
-    }
-    fn visit_str<E: de::Error>(self, v: &str) -> Result<String, E> {
-        if v.len() > self.0 {
-            return Err(E::custom(format_args!(
-                "string of {} bytes exceeds the limit of {} bytes",
-                v.len(),
-                self.0
-            )));
-        }
-        Ok(v.to_owned())
-    }
-}
-
-/// Deserializes a name (field name, unit, run id, component) of at most [`MAX_NAME_LEN`] bytes.
-pub fn de_name<'de, D: Deserializer<'de>>(d: D) -> Result<String, D::Error> {
-    d.deserialize_str(BoundedStr(MAX_NAME_LEN))
-}
-
-/// Deserializes a human-readable reason of at most [`MAX_REASON_LEN`] bytes.
-pub fn de_reason<'de, D: Deserializer<'de>>(d: D) -> Result<String, D::Error> {
-    d.deserialize_str(BoundedStr(MAX_REASON_LEN))
-}
+pub use crate::names::{de_name, de_reason};
 
 struct BoundedVec<T>(PhantomData<T>);
 

@@ -1,10 +1,22 @@
-//! # seaice-tests — harness for end-to-end tests that launch the real processes
+//! # seaice-tests — test support, kept out of the product's libraries
+//!
+//! - the process harness of every end-to-end test ([`Proc`], [`unique_run_id`]): processes
+//!   killed when a test ends, waits that always have a timeout, unique run ids so tests run in
+//!   parallel;
+//! - [`testkit`]: synthetic, deterministic coupling messages;
+//! - [`conformance`]: the transport conformance suite, for any backend that implements its
+//!   harness trait;
+//! - [`bus`]: the backends of `interfaces` as tests reach them, and the `bus-peer` process
+//!   (`src/bin/bus-peer.rs`: echo, send, hold);
+//! - the contract's integration tests (`tests/`) and the transport benchmark (`benches/`).
 //!
 //! Cargo exposes a package's binaries only to that package's own integration tests
-//! (`CARGO_BIN_EXE_<name>`), so the end-to-end tests live beside the binaries they launch
-//! (`ice-component/tests/`, `interfaces/tests/`) and share this harness: processes that are
-//! killed when a test ends, waits that always have a timeout, unique run ids so tests can run
-//! in parallel.
+//! (`CARGO_BIN_EXE_<name>`), so the end-to-end tests of `seaice` live in `ice-component/tests/`
+//! and those of `bus-peer` here.
+
+pub mod bus;
+pub mod conformance;
+pub mod testkit;
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, ExitStatus, Stdio};

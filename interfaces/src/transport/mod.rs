@@ -26,9 +26,14 @@ use crate::names::{ComponentName, RunId};
 use crate::topic::Topic;
 
 pub mod inproc;
+#[cfg(feature = "iceoryx2")]
 pub mod iox;
 pub mod timing;
+#[cfg(feature = "zenoh")]
 pub mod zenoh;
+mod zenoh_config;
+
+pub use zenoh_config::{TlsFiles, ZenohConfig};
 
 /// Errors of a transport.
 #[derive(Debug, Error)]
@@ -102,13 +107,8 @@ pub enum TransportError {
         backend: &'static str,
     },
     /// A diagnostics record that cannot be sent (see [`crate::diagnostics`]).
-    #[error("diagnostics on {topic}: {why}")]
-    Diagnostics {
-        /// The topic.
-        topic: String,
-        /// What is wrong.
-        why: String,
-    },
+    #[error(transparent)]
+    Diagnostics(#[from] crate::diagnostics::DiagnosticsError),
     /// The transport's settings are not acceptable (an endpoint, a certificate file).
     #[error("{0}")]
     Config(String),
@@ -583,7 +583,7 @@ pub struct TransportConfig {
     /// that arrive quickly; `Duration::ZERO` gives pure event wake-up.
     pub receive_spin: Duration,
     /// zenoh settings (ignored by the other backends).
-    pub zenoh: zenoh::ZenohConfig,
+    pub zenoh: ZenohConfig,
 }
 
 impl TransportConfig {
@@ -595,7 +595,7 @@ impl TransportConfig {
             component,
             send_timeout: Duration::from_secs(60),
             receive_spin: DEFAULT_RECEIVE_SPIN,
-            zenoh: zenoh::ZenohConfig::default(),
+            zenoh: ZenohConfig::default(),
         }
     }
 }
@@ -604,7 +604,17 @@ impl TransportConfig {
 pub fn open(cfg: &TransportConfig) -> Result<Box<dyn Transport>, TransportError> {
     Ok(match cfg.backend {
         Backend::InProcess => Box::new(inproc::InProcTransport::new(cfg)?),
+        #[cfg(feature = "iceoryx2")]
         Backend::Iceoryx2 => Box::new(iox::IoxTransport::new(cfg)?),
+        #[cfg(feature = "zenoh")]
         Backend::Zenoh => Box::new(zenoh::ZenohTransport::new(cfg)?),
+        #[allow(unreachable_patterns)] // with every backend built in
+        other => {
+            return Err(TransportError::Config(format!(
+                "this build has no {} backend: build interfaces with its cargo feature (\"{}\")",
+                other.as_str(),
+                other.as_str()
+            )));
+        }
     })
 }

@@ -7,7 +7,7 @@
 //! process receives and decodes it. So a round trip moves the payload twice and runs two encodes
 //! and two decodes. The floor is two `memcpy`s of the payload (there and back).
 //!
-//! Run: `cargo bench -p interfaces --bench transport_roundtrip` (add `-- --quick` for fewer
+//! Run: `cargo bench -p seaice-tests --bench transport_roundtrip` (add `-- --quick` for fewer
 //! iterations). Prints a Markdown table.
 
 use std::io::{BufRead, BufReader};
@@ -15,7 +15,8 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use interfaces::transport::{self, TransportConfig, zenoh::ZenohConfig};
-use interfaces::{Backend, ComponentName, Message, RunId, Stream, Topic, codec, testkit};
+use interfaces::{Backend, ComponentName, Message, RunId, Stream, Topic, codec};
+use seaice_tests::testkit;
 
 const T: Duration = Duration::from_secs(60);
 

@@ -7,9 +7,9 @@ use std::cell::Cell;
 
 use interfaces::{
     Body, ComponentName, Control, DecodeError, Direction, Message, RunId, ValidationError, codec,
-    testkit,
 };
 use proptest::prelude::*;
+use seaice_tests::testkit;
 
 /// Records the largest single allocation made by a thread while its tracking is on.
 struct Tracking;

@@ -1,9 +1,9 @@
-//! Shared helpers of the interfaces integration tests: per-backend transports, unique run ids,
-//! spawning `bus-peer` processes that are killed when the test ends, waits with timeouts.
-
-#![allow(dead_code)]
+//! The backends of `interfaces` as the tests reach them: per-backend transports that reach each
+//! other ([`Harness`], a [`ConformanceHarness`]), unique run ids, `bus-peer` processes that are
+//! killed when the test ends, waits with timeouts.
 
 use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
 use std::process::{Child, ChildStdout, Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::mpsc;
@@ -11,6 +11,8 @@ use std::time::{Duration, Instant};
 
 use interfaces::transport::{self, Transport, TransportConfig, zenoh::ZenohConfig};
 use interfaces::{Backend, ComponentName, PeerState, RunId};
+
+use crate::conformance::{ConformanceHarness, Killable};
 
 static SEQ: AtomicU32 = AtomicU32::new(0);
 
@@ -30,21 +32,29 @@ pub fn free_port() -> u16 {
 }
 
 /// Opens transports of one backend that can reach each other: for zenoh, a "hub" listens on a
-/// port chosen for this harness and "spokes" connect to it.
+/// port chosen for this harness and "spokes" connect to it. Other processes are `bus-peer`
+/// (a binary of this package: its tests pass `env!("CARGO_BIN_EXE_bus-peer")`).
 #[derive(Clone, Debug)]
 pub struct Harness {
+    /// The backend.
     pub backend: Backend,
+    /// The zenoh hub's port.
     pub port: u16,
+    /// The `bus-peer` executable.
+    pub bus_peer: PathBuf,
 }
 
 impl Harness {
-    pub fn new(backend: Backend) -> Self {
+    /// A harness of `backend` with a fresh port, starting `bus_peer` for other processes.
+    pub fn new(backend: Backend, bus_peer: impl Into<PathBuf>) -> Self {
         Self {
             backend,
             port: free_port(),
+            bus_peer: bus_peer.into(),
         }
     }
 
+    /// The hub's zenoh endpoint.
     pub fn endpoint(&self) -> String {
         format!("tcp/127.0.0.1:{}", self.port)
     }
@@ -79,18 +89,59 @@ impl Harness {
         }
         v
     }
+
+    /// Starts `bus-peer` with `args`.
+    pub fn peer(&self, args: &[String]) -> Peer {
+        Peer::spawn(&self.bus_peer, args)
+    }
+}
+
+impl ConformanceHarness for Harness {
+    fn name(&self) -> String {
+        self.backend.as_str().to_owned()
+    }
+    fn in_process(&self) -> bool {
+        self.backend == Backend::InProcess
+    }
+    fn hub(&self, run: &RunId, component: &str) -> Box<dyn Transport> {
+        Harness::hub(self, run, component)
+    }
+    fn spoke(&self, run: &RunId, component: &str) -> Box<dyn Transport> {
+        Harness::spoke(self, run, component)
+    }
+    fn spawn_holder(&self, run: &RunId, component: &str, hub: bool) -> Box<dyn Killable> {
+        let mut args = vec!["hold".to_owned()];
+        args.extend(self.peer_args(hub));
+        args.extend([
+            "--run".into(),
+            run.to_string(),
+            "--name".into(),
+            component.into(),
+        ]);
+        let peer = self.peer(&args);
+        assert_eq!(peer.line(Duration::from_secs(20)), "ready");
+        Box::new(peer)
+    }
 }
 
 /// A child process killed (SIGKILL) and reaped when dropped.
+#[derive(Debug)]
 pub struct Peer {
+    /// The process.
     pub child: Child,
     lines: mpsc::Receiver<String>,
 }
 
+impl Killable for Peer {
+    fn kill(&mut self) {
+        Peer::kill(self);
+    }
+}
+
 impl Peer {
-    /// Starts `bus-peer` with `args`.
-    pub fn spawn(args: &[String]) -> Peer {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_bus-peer"))
+    /// Starts the `bus-peer` executable `exe` with `args`.
+    pub fn spawn(exe: &std::path::Path, args: &[String]) -> Peer {
+        let mut child = Command::new(exe)
             .args(args)
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())

@@ -10,8 +10,8 @@ use std::process::Command;
 
 use interfaces::{
     Body, ComponentName, Control, Direction, FieldSpec, Grid, Handshake, Message, RunId, codec,
-    testkit,
 };
+use seaice_tests::testkit;
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -4,10 +4,10 @@
 //! the same arguments always give the same bits, so two processes can build the same message
 //! independently and compare.
 
-use crate::catalogue;
-use crate::grid::Grid;
-use crate::message::{Body, Direction, Field, FieldSet, Message};
-use crate::names::{ComponentName, RunId};
+use interfaces::catalogue;
+use interfaces::grid::Grid;
+use interfaces::message::{Body, Direction, Field, FieldSet, Message};
+use interfaces::names::{ComponentName, RunId};
 
 /// The 1/120° Bohai grid of `data/bohai` (600 × 480 cell centres, rows south→north).
 pub fn bohai_grid() -> Grid {
@@ -119,7 +119,7 @@ mod tests {
         let a = ocean_message(&run, &cartesian_grid(30, 20), 6, 3, 9);
         let b = ocean_message(&run, &cartesian_grid(30, 20), 6, 3, 9);
         assert_eq!(a, b);
-        crate::codec::validate(&a).unwrap();
+        interfaces::codec::validate(&a).unwrap();
         let c = ocean_message(&run, &cartesian_grid(30, 20), 6, 4, 9);
         assert_ne!(a, c);
     }

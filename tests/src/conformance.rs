@@ -1,18 +1,91 @@
-//! The transport conformance suite: written once, instantiated for every backend at the bottom.
+//! The transport conformance suite, written once for any backend: the contract of
+//! `interfaces::transport` (ordering without loss at any cadence, messages of 16 MB and more,
+//! receive timeouts, isolation of runs, a peer killed with SIGKILL reported gone in bounded time,
+//! a clean start after a killed process, nothing invalid leaving a publisher).
 //!
-//! What each test checks is the contract in `interfaces::transport`: ordering, no loss at
-//! coupling cadence, messages of 16 MB and more, receive timeouts, isolation of runs, detection
-//! of a peer killed with SIGKILL in bounded time, and a clean start after a killed process.
-
-mod common;
+//! A backend passes it by implementing [`ConformanceHarness`] (how to open two transports that
+//! reach each other, and how to start another process that holds a component until killed) and
+//! instantiating the suite in a test file:
+//!
+//! ```ignore
+//! seaice_tests::conformance_suite!(my_backend, MyHarness::new());
+//! ```
+//!
+//! `tests/tests/conformance.rs` does so for the in-process, iceoryx2 and zenoh backends.
 
 use std::time::{Duration, Instant};
 
-use common::{Harness, Peer, assert_bits_equal, unique_run, wait_peer_state};
 use interfaces::{
-    Backend, Body, ComponentName, Control, Direction, Message, PeerState, RunId, Stream, Topic,
-    TransportError, codec, testkit,
+    Body, ComponentName, Control, Message, PeerState, RunId, Stream, Topic, Transport,
+    TransportError, codec,
 };
+
+use crate::bus::{assert_bits_equal, unique_run, wait_peer_state};
+use crate::testkit;
+
+/// A process (or anything) the suite kills to test death detection.
+pub trait Killable {
+    /// Kills it at once (SIGKILL for a process) and reaps it.
+    fn kill(&mut self);
+}
+
+/// What the suite needs of a backend. Each test gets a fresh harness from the constructor
+/// given to [`conformance_suite!`](crate::conformance_suite).
+pub trait ConformanceHarness: Clone + Send + 'static {
+    /// The backend's name, for messages.
+    fn name(&self) -> String;
+    /// True if every transport lives in this process (nothing to kill: the suite drops a
+    /// transport instead).
+    fn in_process(&self) -> bool;
+    /// A transport that others reach (for network backends: it listens). Opened first.
+    fn hub(&self, run: &RunId, component: &str) -> Box<dyn Transport>;
+    /// A transport that reaches the hub.
+    fn spoke(&self, run: &RunId, component: &str) -> Box<dyn Transport>;
+    /// Starts another OS process that is `component` of `run` (the hub if `hub`), alive and
+    /// publishing ocean messages on its `to-ice` topic until killed; returns once it is alive.
+    /// Never called when [`ConformanceHarness::in_process`].
+    fn spawn_holder(&self, run: &RunId, component: &str, hub: bool) -> Box<dyn Killable>;
+}
+
+/// Instantiates every test of the suite in a module `$name`, each with the harness `$make`
+/// (an expression evaluated once per test).
+#[macro_export]
+macro_rules! conformance_suite {
+    ($name:ident, $make:expr) => {
+        mod $name {
+            #[allow(unused_imports)]
+            use super::*;
+            #[test]
+            fn ordering_without_loss() {
+                $crate::conformance::ordering_without_loss($make)
+            }
+            #[test]
+            fn large_messages() {
+                $crate::conformance::large_messages($make)
+            }
+            #[test]
+            fn receive_times_out() {
+                $crate::conformance::receive_times_out($make)
+            }
+            #[test]
+            fn runs_are_isolated() {
+                $crate::conformance::runs_are_isolated($make)
+            }
+            #[test]
+            fn killed_peer_is_reported() {
+                $crate::conformance::killed_peer_is_reported($make)
+            }
+            #[test]
+            fn clean_start_after_kill() {
+                $crate::conformance::clean_start_after_kill($make)
+            }
+            #[test]
+            fn invalid_messages_are_refused() {
+                $crate::conformance::invalid_messages_are_refused($make)
+            }
+        }
+    };
+}
 
 const T: Duration = Duration::from_secs(20);
 /// Bound within which a SIGKILLed peer must be reported gone.
@@ -38,8 +111,7 @@ fn to_ice(run: &RunId, producer: &str) -> Topic {
 
 /// 300 messages published back to back (far faster than any coupling cadence) arrive complete
 /// and in order, although the subscriber buffer holds only a few: publishers block, never drop.
-pub fn ordering_without_loss(backend: Backend) {
-    let h = Harness::new(backend);
+pub fn ordering_without_loss<H: ConformanceHarness>(h: H) {
     let run = unique_run("order");
     let n = 300;
     let mut hub = h.hub(&run, "ice");
@@ -73,8 +145,7 @@ pub fn ordering_without_loss(backend: Backend) {
 }
 
 /// Messages larger than 16 MB arrive bit-identical.
-pub fn large_messages(backend: Backend) {
-    let h = Harness::new(backend);
+pub fn large_messages<H: ConformanceHarness>(h: H) {
     let run = unique_run("large");
     let mut hub = h.hub(&run, "ice");
     let mut sub = hub.subscriber(&to_ice(&run, "ocean")).unwrap();
@@ -103,8 +174,7 @@ pub fn large_messages(backend: Backend) {
 }
 
 /// A receive with nothing published returns `Timeout` after about its timeout.
-pub fn receive_times_out(backend: Backend) {
-    let h = Harness::new(backend);
+pub fn receive_times_out<H: ConformanceHarness>(h: H) {
     let run = unique_run("timeout");
     let mut t = h.hub(&run, "ice");
     let mut sub = t.subscriber(&to_ice(&run, "ocean")).unwrap();
@@ -118,8 +188,7 @@ pub fn receive_times_out(backend: Backend) {
 
 /// Two runs with the same components and topics on one host (one zenoh network) never see each
 /// other's messages.
-pub fn runs_are_isolated(backend: Backend) {
-    let h = Harness::new(backend);
+pub fn runs_are_isolated<H: ConformanceHarness>(h: H) {
     let (ra, rb) = (unique_run("iso"), unique_run("iso"));
     let mut ice_a = h.hub(&ra, "ice");
     let mut ice_b = h.spoke(&rb, "ice");
@@ -162,57 +231,37 @@ pub fn runs_are_isolated(backend: Backend) {
 }
 
 /// A peer killed with SIGKILL (in-process: dropped) is reported `Gone` within [`DEATH_BOUND`].
-pub fn killed_peer_is_reported(backend: Backend) {
-    let h = Harness::new(backend);
+pub fn killed_peer_is_reported<H: ConformanceHarness>(h: H) {
     let run = unique_run("kill");
     let victim = ComponentName::new("victim").unwrap();
     let mut t = h.hub(&run, "ice");
     assert_eq!(t.peer_state(&victim).unwrap(), PeerState::Unknown);
-    let dt = if backend == Backend::InProcess {
+    let dt = if h.in_process() {
         let v = h.spoke(&run, "victim");
         wait_peer_state(t.as_mut(), &victim, PeerState::Alive, T);
         drop(v);
         wait_peer_state(t.as_mut(), &victim, PeerState::Gone, DEATH_BOUND)
     } else {
-        let mut args = vec!["hold".to_owned()];
-        args.extend(h.peer_args(false));
-        args.extend([
-            "--run".into(),
-            run.to_string(),
-            "--name".into(),
-            "victim".into(),
-        ]);
-        let mut peer = Peer::spawn(&args);
-        assert_eq!(peer.line(T), "ready");
+        let mut peer = h.spawn_holder(&run, "victim", false);
         wait_peer_state(t.as_mut(), &victim, PeerState::Alive, T);
         peer.kill();
         wait_peer_state(t.as_mut(), &victim, PeerState::Gone, DEATH_BOUND)
     };
-    eprintln!("{backend:?}: killed peer reported gone after {dt:?}");
+    eprintln!("{}: killed peer reported gone after {dt:?}", h.name());
 }
 
 /// A process killed while publishing leaves nothing that breaks the next run with the same run
 /// id, component names and topics (for zenoh the killed process held the listening port).
-pub fn clean_start_after_kill(backend: Backend) {
-    let h = Harness::new(backend);
+pub fn clean_start_after_kill<H: ConformanceHarness>(h: H) {
     let run = unique_run("restart");
-    if backend == Backend::InProcess {
+    if h.in_process() {
         let mut v = h.hub(&run, "victim");
         let mut p = v.publisher(&to_ice(&run, "victim")).unwrap();
         p.publish(&ocean(&run, "victim", 8, 8, 1, 0, 0)).unwrap();
         drop(p);
         drop(v);
     } else {
-        let mut args = vec!["hold".to_owned()];
-        args.extend(h.peer_args(true));
-        args.extend([
-            "--run".into(),
-            run.to_string(),
-            "--name".into(),
-            "victim".into(),
-        ]);
-        let mut peer = Peer::spawn(&args);
-        assert_eq!(peer.line(T), "ready");
+        let mut peer = h.spawn_holder(&run, "victim", true);
         std::thread::sleep(Duration::from_millis(100));
         peer.kill();
     }
@@ -236,8 +285,7 @@ pub fn clean_start_after_kill(backend: Backend) {
 
 /// Nothing invalid leaves a publisher: a body on the wrong stream, a message of another run or
 /// producer, garbage bytes and NaN values are refused with typed errors.
-pub fn invalid_messages_are_refused(backend: Backend) {
-    let h = Harness::new(backend);
+pub fn invalid_messages_are_refused<H: ConformanceHarness>(h: H) {
     let run = unique_run("invalid");
     let mut t = h.hub(&run, "ocean");
     let mut p = t.publisher(&to_ice(&run, "ocean")).unwrap();
@@ -266,45 +314,4 @@ pub fn invalid_messages_are_refused(backend: Backend) {
         set.fields[0].data[5] = f64::NAN;
     }
     assert!(matches!(p.publish(&nan), Err(TransportError::Encode(_))));
-    let _ = Direction::OceanToIce;
 }
-
-macro_rules! conformance {
-    ($name:ident, $backend:expr) => {
-        mod $name {
-            use super::*;
-            #[test]
-            fn ordering_without_loss() {
-                super::ordering_without_loss($backend)
-            }
-            #[test]
-            fn large_messages() {
-                super::large_messages($backend)
-            }
-            #[test]
-            fn receive_times_out() {
-                super::receive_times_out($backend)
-            }
-            #[test]
-            fn runs_are_isolated() {
-                super::runs_are_isolated($backend)
-            }
-            #[test]
-            fn killed_peer_is_reported() {
-                super::killed_peer_is_reported($backend)
-            }
-            #[test]
-            fn clean_start_after_kill() {
-                super::clean_start_after_kill($backend)
-            }
-            #[test]
-            fn invalid_messages_are_refused() {
-                super::invalid_messages_are_refused($backend)
-            }
-        }
-    };
-}
-
-conformance!(inproc, Backend::InProcess);
-conformance!(iceoryx2, Backend::Iceoryx2);
-conformance!(zenoh, Backend::Zenoh);

@@ -14,7 +14,8 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use interfaces::transport::{self, TransportConfig, zenoh::ZenohConfig};
-use interfaces::{Backend, ComponentName, RunId, Stream, Topic, testkit};
+use interfaces::{Backend, ComponentName, RunId, Stream, Topic};
+use seaice_tests::testkit;
 
 #[derive(Parser, Debug)]
 #[command(

@@ -3,12 +3,11 @@
 //! (`bus-peer echo`) prints a hash of every field it received and sends the message back; both
 //! legs must be bit-identical.
 
-mod common;
-
 use std::time::Duration;
 
-use common::{Harness, Peer, assert_bits_equal, unique_run};
-use interfaces::{Backend, ComponentName, Stream, Topic, testkit};
+use interfaces::{Backend, ComponentName, Stream, Topic};
+use seaice_tests::bus::{Harness, assert_bits_equal, unique_run};
+use seaice_tests::testkit;
 
 const T: Duration = Duration::from_secs(30);
 const STEPS: u64 = 5;
@@ -30,7 +29,7 @@ fn echo_args(h: &Harness, hub: bool, run: &str, count: u64, timeout_s: u64) -> V
 }
 
 fn exchange(backend: Backend) {
-    let h = Harness::new(backend);
+    let h = Harness::new(backend, env!("CARGO_BIN_EXE_bus-peer"));
     let run = unique_run("xproc");
     let grid = testkit::bohai_grid();
     let mut me = h.hub(&run, "ocean");
@@ -43,7 +42,7 @@ fn exchange(backend: Backend) {
         .unwrap();
 
     let args = echo_args(&h, false, run.as_str(), STEPS, 30);
-    let mut peer = Peer::spawn(&args);
+    let mut peer = h.peer(&args);
     assert_eq!(peer.line(T), "ready");
     publisher.wait_for_subscribers(1, T).unwrap();
 
@@ -97,7 +96,7 @@ fn zenoh_two_processes_bit_identical() {
 /// the `Interrupted` error, instead of dying mid-message or hanging.
 fn termination_interrupts_a_blocked_receive(backend: Backend, signal: i32) {
     use std::io::Read;
-    let h = Harness::new(backend);
+    let h = Harness::new(backend, env!("CARGO_BIN_EXE_bus-peer"));
     let run = unique_run("signal");
     let args = echo_args(&h, true, run.as_str(), 1, 60);
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_bus-peer"))

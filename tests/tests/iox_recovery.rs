@@ -74,9 +74,9 @@ fn works(run: &RunId, topic: &Topic) {
     let mut p = t.publisher(topic).expect("the hung service is replaced");
     let mut s = t.subscriber(topic).unwrap();
     p.wait_for_subscribers(1, Duration::from_secs(10)).unwrap();
-    let msg = interfaces::testkit::ocean_message(
+    let msg = seaice_tests::testkit::ocean_message(
         run,
-        &interfaces::testkit::cartesian_grid(3, 2),
+        &seaice_tests::testkit::cartesian_grid(3, 2),
         2,
         0,
         7,
