@@ -51,7 +51,24 @@ pub fn encoded_len(msg: &Message) -> Result<usize, EncodeError> {
 
 /// Validates and encodes into a new vector.
 pub fn encode_to_vec(msg: &Message) -> Result<Vec<u8>, EncodeError> {
-    let len = checked_len(msg)?;
+    encode_to_vec_checking(msg, Values::Checked)
+}
+
+/// Whether an encoder scans every field value against its range (NaN, infinities, the
+/// catalogue's bounds) or checks the message's structure only (names, units, sizes, grid id,
+/// times) and leaves the values to the receiver, whose decoder checks everything: the value
+/// scan then runs once per leg instead of twice.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Values {
+    /// Every value scanned before the message is written.
+    Checked,
+    /// Values left to the receiver.
+    LeftToReceiver,
+}
+
+/// [`encode_to_vec`] with the value scan as `values` says.
+pub fn encode_to_vec_checking(msg: &Message, values: Values) -> Result<Vec<u8>, EncodeError> {
+    let len = checked_len_checking(msg, values)?;
     let mut out: Vec<u8> = Vec::with_capacity(len);
     let written = encode_validated_into_uninit(msg, out.spare_capacity_mut())?;
     debug_assert_eq!(written, len);
@@ -63,7 +80,12 @@ pub fn encode_to_vec(msg: &Message) -> Result<Vec<u8>, EncodeError> {
 /// Validates, then returns the encoded size so a caller can reserve a buffer (e.g. a loaned
 /// shared-memory sample) and call [`encode_validated_into`].
 pub fn checked_len(msg: &Message) -> Result<usize, EncodeError> {
-    validate(msg)?;
+    checked_len_checking(msg, Values::Checked)
+}
+
+/// [`checked_len`] with the value scan as `values` says.
+pub fn checked_len_checking(msg: &Message, values: Values) -> Result<usize, EncodeError> {
+    validate_checking(msg, values)?;
     let len = encoded_len(msg)?;
     if len > MAX_MESSAGE_BYTES {
         return Err(EncodeError::TooLong {
@@ -253,6 +275,11 @@ fn number(
 /// Checks a message against the contract (what [`decode`] does after parsing, and what the
 /// encoders do before writing).
 pub fn validate(msg: &Message) -> Result<(), ValidationError> {
+    validate_checking(msg, Values::Checked)
+}
+
+/// [`validate`], with or without the scan of every field value.
+pub fn validate_checking(msg: &Message, values: Values) -> Result<(), ValidationError> {
     let h = &msg.header;
     number(
         "model_time_s",
@@ -271,7 +298,7 @@ pub fn validate(msg: &Message) -> Result<(), ValidationError> {
         Body::Handshake(hs) => validate_handshake(hs),
         Body::Control(_) => Ok(()),
         body => match body.field_set() {
-            Some((dir, set)) => validate_field_set(dir, set),
+            Some((dir, set)) => validate_field_set(dir, set, values),
             None => Ok(()),
         },
     }
@@ -349,7 +376,11 @@ fn first_out_of_range(data: &[f64], min: f64, max: f64) -> Option<usize> {
     }
 }
 
-fn validate_field_set(dir: Direction, set: &FieldSet) -> Result<(), ValidationError> {
+fn validate_field_set(
+    dir: Direction,
+    set: &FieldSet,
+    values: Values,
+) -> Result<(), ValidationError> {
     set.grid.validate()?;
     let (nx, _) = set.grid.shape();
     let points = set.grid.len();
@@ -376,6 +407,9 @@ fn validate_field_set(dir: Direction, set: &FieldSet) -> Result<(), ValidationEr
                 len: f.data.len(),
                 expected: points,
             });
+        }
+        if values == Values::LeftToReceiver {
+            continue;
         }
         if let Some(index) = first_out_of_range(&f.data, q.min, q.max) {
             let nx = nx as usize;

@@ -113,7 +113,13 @@ fn free_port() -> u16 {
 }
 
 /// Measures round trips; returns per-iteration seconds.
-fn round_trips(backend: Backend, spin: Duration, s: &Size, warm: usize) -> Vec<f64> {
+fn round_trips(
+    backend: Backend,
+    spin: Duration,
+    values: codec::Values,
+    s: &Size,
+    warm: usize,
+) -> Vec<f64> {
     let run = RunId::new(format!(
         "bench-{}-{}-{}",
         backend.as_str(),
@@ -126,6 +132,7 @@ fn round_trips(backend: Backend, spin: Duration, s: &Size, warm: usize) -> Vec<f
     let mut cfg = TransportConfig::new(backend, run.clone(), ComponentName::ocean());
     cfg.zenoh = ZenohConfig::hub(&endpoint);
     cfg.receive_spin = spin;
+    cfg.send_values = values;
     let mut me = transport::open(&cfg).unwrap();
     let mut publisher = me
         .publisher(&Topic::new(&run, &ComponentName::ocean(), Stream::ToIce))
@@ -147,6 +154,7 @@ fn round_trips(backend: Backend, spin: Duration, s: &Size, warm: usize) -> Vec<f
                 ComponentName::new("echo").unwrap(),
             );
             cfg.receive_spin = spin;
+            cfg.send_values = values;
             let mut t = transport::open(&cfg).unwrap();
             let mut sub = t
                 .subscriber(&Topic::new(&run2, &ComponentName::ocean(), Stream::ToIce))
@@ -181,6 +189,9 @@ fn round_trips(backend: Backend, spin: Duration, s: &Size, warm: usize) -> Vec<f
         .stdout(Stdio::piped());
         if backend == Backend::Zenoh {
             cmd.args(["--connect", &endpoint]);
+        }
+        if values == codec::Values::LeftToReceiver {
+            cmd.arg("--values-at-receiver");
         }
         let mut child = cmd.spawn().expect("spawn bus-peer");
         let mut line = String::new();
@@ -237,13 +248,31 @@ fn main() {
         let (enc, dec) = codec_seconds(&message(&run, &s, 0), s.iters);
         codec_rows.push((s.label, enc, dec, floor / 2.0));
         let spin = interfaces::transport::DEFAULT_RECEIVE_SPIN;
-        for (backend, spin, label) in [
-            (Backend::InProcess, spin, "inproc"),
-            (Backend::Iceoryx2, spin, "iceoryx2"),
-            (Backend::Iceoryx2, Duration::ZERO, "iceoryx2, event only"),
-            (Backend::Zenoh, spin, "zenoh"),
+        let (both, recv) = (codec::Values::Checked, codec::Values::LeftToReceiver);
+        for (backend, spin, values, label) in [
+            (Backend::InProcess, spin, both, "inproc"),
+            (Backend::Iceoryx2, spin, both, "iceoryx2"),
+            (
+                Backend::Iceoryx2,
+                spin,
+                recv,
+                "iceoryx2, values checked at the receiver only",
+            ),
+            (
+                Backend::Iceoryx2,
+                Duration::ZERO,
+                both,
+                "iceoryx2, event only",
+            ),
+            (Backend::Zenoh, spin, both, "zenoh"),
+            (
+                Backend::Zenoh,
+                spin,
+                recv,
+                "zenoh, values checked at the receiver only",
+            ),
         ] {
-            let mut t = round_trips(backend, spin, &s, (s.iters / 10).max(5));
+            let mut t = round_trips(backend, spin, values, &s, (s.iters / 10).max(5));
             let med = median(&mut t);
             let p = p90(&mut t);
             println!(

@@ -43,6 +43,7 @@ pub struct InProcTransport {
     run: RunId,
     component: ComponentName,
     send_timeout: Duration,
+    send_values: codec::Values,
     spin: Duration,
     _token: Arc<()>,
 }
@@ -60,6 +61,7 @@ impl InProcTransport {
             run: cfg.run.clone(),
             component: cfg.component.clone(),
             send_timeout: cfg.send_timeout,
+            send_values: cfg.send_values,
             spin: cfg.receive_spin,
             _token: token,
         })
@@ -81,6 +83,7 @@ impl Transport for InProcTransport {
             topic: topic.clone(),
             key: topic.to_string(),
             send_timeout: self.send_timeout,
+            values: self.send_values,
         }))
     }
     fn subscriber(&mut self, topic: &Topic) -> Result<Box<dyn Subscriber>, TransportError> {
@@ -110,6 +113,7 @@ struct InProcPublisher {
     topic: Topic,
     key: String,
     send_timeout: Duration,
+    values: codec::Values,
 }
 
 impl InProcPublisher {
@@ -152,7 +156,7 @@ impl Publisher for InProcPublisher {
     fn publish(&mut self, msg: &Message) -> Result<(), TransportError> {
         let bytes = timing::encoding(|| {
             check_topic(&self.topic, msg)?;
-            Ok::<_, TransportError>(codec::encode_to_vec(msg)?)
+            Ok::<_, TransportError>(codec::encode_to_vec_checking(msg, self.values)?)
         })?;
         timing::sending(|| self.deliver(&bytes))
     }

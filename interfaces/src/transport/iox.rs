@@ -224,6 +224,7 @@ pub struct IoxTransport {
     run: RunId,
     component: ComponentName,
     send_timeout: Duration,
+    send_values: codec::Values,
     spin: Duration,
     seen: HashSet<ComponentName>,
 }
@@ -265,6 +266,7 @@ impl IoxTransport {
             run: cfg.run.clone(),
             component: cfg.component.clone(),
             send_timeout: cfg.send_timeout,
+            send_values: cfg.send_values,
             spin: cfg.receive_spin,
             seen: HashSet::new(),
         })
@@ -498,6 +500,7 @@ impl Transport for IoxTransport {
             publisher,
             notifier,
             send_timeout: timeout,
+            values: self.send_values,
         }))
     }
 
@@ -596,6 +599,7 @@ struct IoxPublisher {
     publisher: iceoryx2::port::publisher::Publisher<ipc_threadsafe::Service, [u8], ()>,
     notifier: Notifier<ipc_threadsafe::Service>,
     send_timeout: Duration,
+    values: codec::Values,
 }
 
 impl IoxPublisher {
@@ -648,7 +652,7 @@ impl Publisher for IoxPublisher {
     fn publish(&mut self, msg: &Message) -> Result<(), TransportError> {
         let len = timing::encoding(|| {
             check_topic(&self.topic, msg)?;
-            Ok::<_, TransportError>(codec::checked_len(msg)?)
+            Ok::<_, TransportError>(codec::checked_len_checking(msg, self.values)?)
         })?;
         // The encoder writes into the loaned shared memory: its time is encoding, the rest of
         // the send (loan, deliver, notify) is the transport's.

@@ -582,6 +582,11 @@ pub struct TransportConfig {
     /// spin hides the scheduler's wake-up latency (tens of µs on a virtual machine) for messages
     /// that arrive quickly; `Duration::ZERO` gives pure event wake-up.
     pub receive_spin: Duration,
+    /// Whether a publisher scans every field value before sending
+    /// ([`codec::Values::Checked`]), or checks the structure and leaves the values to the
+    /// receiver, whose decoder checks everything ([`codec::Values::LeftToReceiver`]: one value
+    /// scan per leg instead of two).
+    pub send_values: codec::Values,
     /// zenoh settings (ignored by the other backends).
     pub zenoh: ZenohConfig,
 }
@@ -595,6 +600,7 @@ impl TransportConfig {
             component,
             send_timeout: Duration::from_secs(60),
             receive_spin: DEFAULT_RECEIVE_SPIN,
+            send_values: codec::Values::Checked,
             zenoh: ZenohConfig::default(),
         }
     }

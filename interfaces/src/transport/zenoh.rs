@@ -173,6 +173,7 @@ pub struct ZenohTransport {
     live: Arc<Mutex<Live>>,
     _tracker: zenoh::pubsub::Subscriber<()>,
     send_timeout: Duration,
+    send_values: codec::Values,
     spin: Duration,
 }
 
@@ -261,6 +262,7 @@ impl ZenohTransport {
             live,
             _tracker: tracker,
             send_timeout: cfg.send_timeout,
+            send_values: cfg.send_values,
             spin: cfg.receive_spin,
         })
     }
@@ -306,6 +308,7 @@ impl Transport for ZenohTransport {
             publisher,
             tokens: format!("{key}/subscriber/*"),
             send_timeout: self.send_timeout,
+            values: self.send_values,
         }))
     }
 
@@ -349,6 +352,7 @@ struct ZenohPublisher {
     publisher: zenoh::pubsub::Publisher<'static>,
     tokens: String,
     send_timeout: Duration,
+    values: codec::Values,
 }
 
 impl ZenohPublisher {
@@ -375,7 +379,7 @@ impl Publisher for ZenohPublisher {
     fn publish(&mut self, msg: &Message) -> Result<(), TransportError> {
         let bytes = timing::encoding(|| {
             check_topic(&self.topic, msg)?;
-            Ok::<_, TransportError>(codec::encode_to_vec(msg)?)
+            Ok::<_, TransportError>(codec::encode_to_vec_checking(msg, self.values)?)
         })?;
         timing::sending(|| self.put(bytes))
     }

@@ -50,6 +50,9 @@ struct Common {
     /// Seconds to wait for anything before giving up.
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
+    /// Publish without scanning the field values (the receiver's decoder checks them).
+    #[arg(long)]
+    values_at_receiver: bool,
 }
 
 impl Common {
@@ -57,6 +60,9 @@ impl Common {
         let mut cfg = TransportConfig::new(self.backend, self.run.clone(), self.name.clone());
         cfg.zenoh = ZenohConfig::from_endpoints(&self.listen, &self.connect);
         cfg.receive_spin = Duration::from_micros(self.spin_us);
+        if self.values_at_receiver {
+            cfg.send_values = interfaces::codec::Values::LeftToReceiver;
+        }
         transport::open(&cfg).context("opening the transport")
     }
     fn timeout(&self) -> Duration {
