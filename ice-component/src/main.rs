@@ -16,7 +16,7 @@ use ice_component::app::record::run_recorder;
 use ice_component::app::replay::{ReplayChoice, run_replay};
 use ice_component::app::scene_run::{OutChoice, check_scene, run_scene};
 use ice_component::coupling::peers::Role;
-use interfaces::transport::zenoh::TlsFiles;
+use interfaces::transport::TlsFiles;
 use interfaces::{Backend, RunId};
 
 #[derive(Parser, Debug)]
@@ -272,9 +272,9 @@ enum Cmd {
     /// The ice of a coupled scene alone: waits on the bus for the peers the scene needs
     /// (started by hand, or by an outside model), writes the scene's outputs in --out.
     Ice {
-        /// Coupled scene file.
+        /// Coupled scene file (default: the Liaodong Bay case, scenes/liaodong-bay.toml).
         #[arg(long)]
-        scene: PathBuf,
+        scene: Option<PathBuf>,
         /// Output folder (default: a fresh `out/<scene>-<UTC time>`); it must be empty or absent.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -297,9 +297,9 @@ enum Cmd {
     /// The ocean of a coupled scene alone ([ocean]: the M2 + K1 standing-wave tide, the ocean
     /// heat flux and the freezing point on its lon/lat grid).
     Ocean {
-        /// Coupled scene file.
+        /// Coupled scene file (default: the Liaodong Bay case, scenes/liaodong-bay.toml).
         #[arg(long)]
-        scene: PathBuf,
+        scene: Option<PathBuf>,
         /// Run only the first N coupling steps of the scene.
         #[arg(long, value_parser = parse_steps)]
         steps: Option<u64>,
@@ -317,9 +317,9 @@ enum Cmd {
     /// The atmosphere of a coupled scene alone ([atmosphere]: constant, station or analytic
     /// winter weather on its lon/lat grid).
     Atmosphere {
-        /// Coupled scene file.
+        /// Coupled scene file (default: the Liaodong Bay case, scenes/liaodong-bay.toml).
         #[arg(long)]
-        scene: PathBuf,
+        scene: Option<PathBuf>,
         /// Run only the first N coupling steps of the scene.
         #[arg(long, value_parser = parse_steps)]
         steps: Option<u64>,
@@ -445,7 +445,7 @@ fn main() -> Result<()> {
             restart,
             bus,
         } => run_ice_role(
-            &scene,
+            &scene.unwrap_or_else(default_scene),
             &bus.choice_recorded(recorded)?,
             &OutChoice { dir: out, force },
             steps,
@@ -459,7 +459,7 @@ fn main() -> Result<()> {
             bus,
         } => run_role(
             Role::Ocean,
-            &scene,
+            &scene.unwrap_or_else(default_scene),
             &bus.choice_recorded(recorded)?,
             steps,
             start_step,
@@ -472,7 +472,7 @@ fn main() -> Result<()> {
             bus,
         } => run_role(
             Role::Atmosphere,
-            &scene,
+            &scene.unwrap_or_else(default_scene),
             &bus.choice_recorded(recorded)?,
             steps,
             start_step,

@@ -17,15 +17,13 @@ fn examples() -> PathBuf {
     common::repo().join("examples/python")
 }
 
-/// `seaice ice` on zenoh with an ephemeral port; returns it and the endpoint it printed.
+/// `seaice ice` on zenoh with an ephemeral port, as docs/protocol.md's quick start starts it
+/// (the default scene, no --scene); returns it and the endpoint it printed.
 fn start_ice(run: &str, out: &std::path::Path, steps: u64) -> (Proc, String) {
-    let scene = common::repo().join("scenes/liaodong-bay.toml");
     let mut ice = Proc::spawn(
         env!("CARGO_BIN_EXE_seaice"),
         &[
             "ice",
-            "--scene",
-            scene.to_str().unwrap(),
             "--out",
             out.to_str().unwrap(),
             "--steps",

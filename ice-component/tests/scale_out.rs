@@ -52,9 +52,23 @@ impl Hosts {
         }
         for (k, peer) in [(1, "o"), (2, "a")] {
             let (a, b) = (format!("{}i{k}", h.tag), format!("{}{peer}{k}", h.tag));
-            sh(&["ip", "link", "add", &a, "type", "veth", "peer", "name", &b]);
-            sh(&["ip", "link", "set", &a, "netns", &h.ns("i")]);
-            sh(&["ip", "link", "set", &b, "netns", &h.ns(peer)]);
+            // Created inside the namespaces, so nothing is left in the root namespace when a
+            // step fails (deleting a namespace deletes its links).
+            sh(&[
+                "ip",
+                "-n",
+                &h.ns("i"),
+                "link",
+                "add",
+                &a,
+                "type",
+                "veth",
+                "peer",
+                "name",
+                &b,
+                "netns",
+                &h.ns(peer),
+            ]);
             for (ns, dev, host) in [("i", &a, 1), (peer, &b, 2)] {
                 let addr = format!("{}/24", h.addr(k, host));
                 sh(&["ip", "-n", &h.ns(ns), "addr", "add", &addr, "dev", dev]);
@@ -212,6 +226,7 @@ fn three_hosts_over_zenoh_with_tls_give_the_bits_of_one_host() {
             hosts.addr(2, 2),
         ],
     );
+    let foreign = certificates(&dir, "foreign", &[hosts.addr(1, 2)]);
     let tls = tls_args(&certs);
     let run = seaice_tests::unique_run_id("scale");
     let three = dir.join("three-hosts");
@@ -260,8 +275,9 @@ fn three_hosts_over_zenoh_with_tls_give_the_bits_of_one_host() {
     let mut ice = hosts.seaice("i", &strs(&a));
     ice.wait_line("listening: tls/", Duration::from_secs(30));
 
-    // An intruder in the ocean's namespace with a certificate of another CA cannot join.
-    let foreign = certificates(&dir, "foreign", &[hosts.addr(1, 2)]);
+    // An intruder in the ocean's namespace that trusts the run's CA (so it accepts the ice's
+    // certificate) but holds a certificate of another CA cannot join: the ice authenticates
+    // its clients (mutual TLS).
     let mut a = vec![
         "ocean".to_owned(),
         "--connect".into(),
@@ -275,7 +291,11 @@ fn three_hosts_over_zenoh_with_tls_give_the_bits_of_one_host() {
         "--timeout".into(),
         "3".into(),
     ];
-    a.extend(tls_args(&foreign));
+    a.extend(tls_args(&(
+        certs.0.clone(),
+        foreign.1.clone(),
+        foreign.2.clone(),
+    )));
     let (status, lines) = hosts.seaice("o", &strs(&a)).wait_exit(WAIT);
     assert!(!status.success(), "{}", lines.join("\n"));
     assert!(

@@ -33,8 +33,8 @@ pub enum ProtocolError {
         /// The step that came.
         found: u64,
     },
-    /// An earlier step than the expected one (a repeat).
-    #[error("{topic}: expected step {expected}, received step {found} again")]
+    /// Another step than the expected one (for forcing: an earlier one, a repeat).
+    #[error("{topic}: expected step {expected}, received step {found}")]
     Step {
         /// The topic.
         topic: String,
@@ -262,8 +262,7 @@ mod tests {
             }
         ));
         assert!(
-            e.to_string()
-                .contains("expected step 6, received step 5 again"),
+            e.to_string().contains("expected step 6, received step 5"),
             "{e}"
         );
     }

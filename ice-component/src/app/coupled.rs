@@ -7,8 +7,7 @@ use anyhow::{Context, Result};
 use std::ffi::OsString;
 use std::path::PathBuf;
 
-use interfaces::transport::zenoh::{TlsFiles, ZenohConfig};
-use interfaces::transport::{self, TransportConfig};
+use interfaces::transport::{self, TlsFiles, TransportConfig, ZenohConfig};
 use interfaces::{Backend, ComponentName, RunId};
 
 /// Default longest wait for any message, s.
@@ -82,6 +81,23 @@ impl BusChoice {
         z.config_file = self.security.config_file.clone();
         z.connect_timeout = self.timeout;
         z
+    }
+
+    /// The endpoint the ice listens on when the launcher starts the roles over zenoh: the
+    /// first `--listen`, else a free loopback port (`tls/` when certificates are given).
+    pub fn zenoh_hub(&self) -> Result<String> {
+        Ok(match self.listen.first() {
+            Some(e) => e.clone(),
+            None => format!(
+                "{}/127.0.0.1:{}",
+                if self.security.tls.is_some() {
+                    "tls"
+                } else {
+                    "tcp"
+                },
+                super::coupled_run::free_port()?
+            ),
+        })
     }
 
     /// Opens this choice's transport as `component`. A zenoh transport prints the endpoints it

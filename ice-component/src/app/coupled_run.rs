@@ -187,10 +187,7 @@ pub fn launch(
         .collect();
     if bus.transport == Backend::Zenoh {
         // The ice listens (on --listen if given, else a free loopback port); the peers connect.
-        let hub = match bus.listen.first() {
-            Some(e) => e.clone(),
-            None => format!("tcp/127.0.0.1:{}", free_port()?),
-        };
+        let hub = bus.zenoh_hub()?;
         ice_args.extend(["--listen".into(), OsString::from(&hub)]);
         for a in peer_args
             .iter_mut()

@@ -188,10 +188,7 @@ pub fn run_replay(choice: &ReplayChoice, bus: &BusChoice, out: &OutChoice) -> Re
     }
     let mut peer_bus = bus.clone();
     if bus.transport == Backend::Zenoh {
-        let hub = match bus.listen.first() {
-            Some(e) => e.clone(),
-            None => format!("tcp/127.0.0.1:{}", super::coupled_run::free_port()?),
-        };
+        let hub = bus.zenoh_hub()?;
         args.extend(["--listen".into(), OsString::from(&hub)]);
         args.extend(bus.security.flags());
         peer_bus.listen = Vec::new();

@@ -650,14 +650,40 @@ fn coupled_loop(
     }
     // 3. Finish.
     *at = (steps, scene.start_s + scene.duration_s);
-    let mut last = None;
     let finish = Instant::now();
+    let end = scene.start_s + scene.duration_s;
     for peer in peers.iter_mut() {
         match receive_step(t, peer, steps, steps, timeout)? {
-            msg @ Message {
+            Message {
+                header,
                 body: Body::Control(Control::Finish),
-                ..
-            } => last = Some(msg.header),
+            } => {
+                // Finish carries step N and the end time (docs/protocol.md).
+                let topic = peer.control.topic().to_string();
+                if header.step != steps {
+                    return Err(CoupledError::Protocol {
+                        peer: peer.name.clone(),
+                        source: ProtocolError::Step {
+                            topic,
+                            expected: steps,
+                            found: header.step,
+                        },
+                    });
+                }
+                let diff = header.model_time_s - end;
+                if diff.is_nan() || diff.abs() > interfaces::protocol::MODEL_TIME_TOLERANCE_S {
+                    return Err(CoupledError::Protocol {
+                        peer: peer.name.clone(),
+                        source: ProtocolError::ModelTime {
+                            topic,
+                            step: steps,
+                            expected: end,
+                            found: header.model_time_s,
+                            diff,
+                        },
+                    });
+                }
+            }
             other => {
                 return Err(CoupledError::Output(format!(
                     "the {} sent {:?} after the last step",
@@ -666,9 +692,7 @@ fn coupled_loop(
             }
         }
     }
-    let (step, time) = last.map_or((steps, scene.start_s + scene.duration_s), |h| {
-        (h.step, h.model_time_s)
-    });
+    let (step, time) = (steps, end);
     pubs.control.publish(&Message::new(
         &run,
         &ice,

@@ -1,9 +1,12 @@
-//! zenoh backend: publish/subscribe over TCP, one host or many.
+//! zenoh backend: publish/subscribe over TCP or TLS, one host or many.
 //!
-//! - Peer mode, synchronous API (`.wait()`; no async runtime in the model), multicast scouting
-//!   off. Every peer listens on the endpoints of [`ZenohConfig::listen`] (default: an ephemeral
-//!   loopback port) and connects to [`ZenohConfig::connect`]; gossip over those links lets peers
-//!   that reach one common peer find each other.
+//! - Synchronous API (`.wait()`; no async runtime in the model). A process that listens
+//!   ([`ZenohConfig::listen`]; default an ephemeral loopback port, resolved so it can be
+//!   printed) is a zenoh **peer** and routes for its clients; a process that only connects is a
+//!   **client** of the peer it connects to (the forcing roles, the recorder, an outside model).
+//!   Multicast scouting is off; gossip only with [`ZenohConfig::gossip`]. Endpoints are checked
+//!   first ([`ZenohConfig::check`]: plain TCP off loopback needs `insecure`, `tls/` needs
+//!   certificates, and then mutual authentication is on).
 //! - Publishers use blocking congestion control (no drops) and zenoh's default reliable delivery. The low-latency
 //!   transport mode is never enabled (it silently drops messages above ~64 KB).
 //! - Subscriber counting: every subscriber also declares a liveliness token
@@ -195,13 +198,29 @@ impl ZenohTransport {
     pub fn new(cfg: &TransportConfig) -> Result<Self, TransportError> {
         crate::signals::install();
         cfg.zenoh.check()?;
-        let zc = cfg.zenoh.resolve_ports()?;
-        let session = zenoh::open(to_zenoh(&zc)?).wait().map_err(|e| {
-            err(format!(
-                "cannot open session (listen {:?}, connect {:?}): {e}",
-                zc.listen, zc.connect
-            ))
-        })?;
+        // A free port is found by binding and releasing it; another process may take it before
+        // zenoh binds it, so a session that asked for one is retried with a fresh port.
+        let attempts = if cfg.zenoh.has_ephemeral() { 3 } else { 1 };
+        let mut attempt = 0;
+        let (zc, session) = loop {
+            attempt += 1;
+            let zc = cfg.zenoh.resolve_ports()?;
+            match zenoh::open(to_zenoh(&zc)?).wait() {
+                Ok(s) => break (zc, s),
+                Err(e) if attempt < attempts => {
+                    tracing::debug!(
+                        "zenoh: listen on {:?} failed ({e}); another port",
+                        zc.listen
+                    );
+                }
+                Err(e) => {
+                    return Err(err(format!(
+                        "cannot open session (listen {:?}, connect {:?}): {e}",
+                        zc.listen, zc.connect
+                    )));
+                }
+            }
+        };
         if !zc.connect.is_empty() {
             let deadline = Instant::now() + LINK_WAIT;
             let linked = |s: &zenoh::Session| {

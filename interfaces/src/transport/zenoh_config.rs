@@ -33,7 +33,7 @@ pub struct TlsFiles {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ZenohConfig {
     /// Endpoints to listen on, e.g. `tcp/127.0.0.1:7447`; port 0 picks a free port (see
-    /// [`ZenohTransport::endpoints`]). Empty with `connect` given: client mode.
+    /// `Transport::endpoints`, which gives it resolved). Empty with `connect` given: client mode.
     pub listen: Vec<String>,
     /// Endpoints to connect to (retried until they appear, within the connect timeout).
     pub connect: Vec<String>,
@@ -74,23 +74,39 @@ fn is_loopback(host: &str) -> bool {
             .is_ok_and(|ip| ip.is_loopback())
 }
 
-/// `(protocol, host, port)` of an endpoint `proto/host:port[#...]`.
-fn split_endpoint(e: &str) -> Result<(&str, &str, u16), TransportError> {
+/// The parts of an endpoint `proto/host:port[#options]`: `(protocol, host, port, suffix)`, the
+/// suffix being `#…` or `?…` (or empty). An IPv6 host must be in brackets (`tcp/[::1]:7447`).
+fn split_endpoint(e: &str) -> Result<(&str, &str, u16, &str), TransportError> {
     let bad = |why: &str| TransportError::Config(format!("zenoh endpoint {e:?}: {why}"));
     let (proto, rest) = e
         .split_once('/')
         .ok_or_else(|| bad("expected PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447"))?;
-    let addr = rest.split(['#', '?']).next().unwrap_or(rest);
-    let (host, port) = addr
-        .rsplit_once(':')
-        .ok_or_else(|| bad("no :PORT after the host"))?;
+    let cut = rest.find(['#', '?']).unwrap_or(rest.len());
+    let (addr, suffix) = rest.split_at(cut);
+    let (host, port) = if let Some(inner) = addr.strip_prefix('[') {
+        let (h, after) = inner
+            .split_once(']')
+            .ok_or_else(|| bad("an IPv6 host opened with [ is not closed with ]"))?;
+        let port = after
+            .strip_prefix(':')
+            .ok_or_else(|| bad("no :PORT after the host"))?;
+        (&addr[..h.len() + 2], port)
+    } else {
+        let (h, port) = addr
+            .rsplit_once(':')
+            .ok_or_else(|| bad("no :PORT after the host"))?;
+        if h.contains(':') {
+            return Err(bad("an IPv6 host must be in brackets, e.g. tcp/[::1]:7447"));
+        }
+        (h, port)
+    };
     let port = port
         .parse::<u16>()
         .map_err(|_| bad("the port is not a number in 0..=65535"))?;
-    if host.is_empty() {
+    if host.is_empty() || host == "[]" {
         return Err(bad("no host"));
     }
-    Ok((proto, host, port))
+    Ok((proto, host, port, suffix))
 }
 
 impl ZenohConfig {
@@ -128,7 +144,7 @@ impl ZenohConfig {
             ));
         }
         for e in self.listen.iter().chain(&self.connect) {
-            let (proto, host, _) = split_endpoint(e)?;
+            let (proto, host, _, _) = split_endpoint(e)?;
             match proto {
                 "tcp" if !self.insecure && !is_loopback(host) => {
                     return Err(TransportError::Config(format!(
@@ -149,6 +165,17 @@ impl ZenohConfig {
                 }
             }
         }
+        if self.tls.is_some()
+            && !self
+                .listen
+                .iter()
+                .chain(&self.connect)
+                .any(|e| e.starts_with("tls/"))
+        {
+            return Err(TransportError::Config(
+                "zenoh: TLS certificates given but no tls/ endpoint: the links would not be encrypted; use tls/HOST:PORT".into(),
+            ));
+        }
         if let Some(t) = &self.tls {
             for (what, p) in [
                 ("CA certificate", &t.ca),
@@ -166,12 +193,14 @@ impl ZenohConfig {
         Ok(())
     }
 
-    /// The listen endpoints with every port 0 replaced by a free port of that host, so that
-    /// the endpoint can be printed and given to other processes.
+    /// The listen endpoints with every port 0 replaced by a free port of that host (options after
+    /// `#` kept), so that the endpoint can be printed and given to other processes. The port is
+    /// released before zenoh binds it: [`Self::has_ephemeral`] tells the caller to retry if it
+    /// was taken in between.
     pub fn resolve_ports(&self) -> Result<Self, TransportError> {
         let mut z = self.clone();
         for e in &mut z.listen {
-            let (proto, host, port) = split_endpoint(e)?;
+            let (proto, host, port, suffix) = split_endpoint(e)?;
             if port == 0 {
                 let bare = host.trim_start_matches('[').trim_end_matches(']');
                 let l = std::net::TcpListener::bind((bare, 0)).map_err(|err| {
@@ -181,9 +210,123 @@ impl ZenohConfig {
                     .local_addr()
                     .map_err(|err| TransportError::Config(format!("zenoh endpoint {e}: {err}")))?
                     .port();
-                *e = format!("{proto}/{host}:{p}");
+                *e = format!("{proto}/{host}:{p}{suffix}");
             }
         }
         Ok(z)
+    }
+
+    /// Whether a listen endpoint asks for a free port (port 0).
+    pub fn has_ephemeral(&self) -> bool {
+        self.listen
+            .iter()
+            .any(|e| split_endpoint(e).is_ok_and(|(_, _, port, _)| port == 0))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn refused(z: &ZenohConfig) -> String {
+        match z.check() {
+            Err(TransportError::Config(why)) => why,
+            other => panic!("{z:?} accepted: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn endpoints_split_with_ipv6_brackets_and_options() {
+        assert_eq!(
+            split_endpoint("tcp/127.0.0.1:7447").unwrap(),
+            ("tcp", "127.0.0.1", 7447, "")
+        );
+        assert_eq!(
+            split_endpoint("tls/[::1]:0#iface=lo").unwrap(),
+            ("tls", "[::1]", 0, "#iface=lo")
+        );
+        assert_eq!(
+            split_endpoint("tcp/host.example:80?x=1").unwrap(),
+            ("tcp", "host.example", 80, "?x=1")
+        );
+        for (bad, why) in [
+            ("tcp/::1:7447", "must be in brackets"),
+            ("tcp/[::1]", "no :PORT"),
+            ("tcp/[::1:7447", "not closed"),
+            ("tcp/127.0.0.1", "no :PORT"),
+            ("tcp/127.0.0.1:70000", "not a number"),
+            ("127.0.0.1:7447", "PROTOCOL/HOST:PORT"),
+            ("tcp/:7447", "no host"),
+        ] {
+            match split_endpoint(bad) {
+                Err(TransportError::Config(m)) => assert!(m.contains(why), "{bad}: {m}"),
+                other => panic!("{bad}: {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn plain_tcp_off_loopback_is_refused_unless_insecure_and_tls_needs_certificates() {
+        let ok = |listen: &[&str], connect: &[&str]| {
+            let l: Vec<String> = listen.iter().map(|s| s.to_string()).collect();
+            let c: Vec<String> = connect.iter().map(|s| s.to_string()).collect();
+            ZenohConfig::from_endpoints(&l, &c)
+        };
+        for z in [
+            ok(&["tcp/127.0.0.1:0"], &[]),
+            ok(&["tcp/[::1]:7447"], &[]),
+            ok(&["tcp/localhost:7447"], &[]),
+            ok(&[], &["tcp/127.0.0.5:7447"]),
+        ] {
+            z.check().unwrap();
+        }
+        for z in [
+            ok(&["tcp/0.0.0.0:7447"], &[]),
+            ok(&["tcp/10.1.2.3:7447"], &[]),
+            ok(&[], &["tcp/192.168.1.9:7447"]),
+            ok(&["tcp/[fe80::1]:7447"], &[]),
+        ] {
+            let why = refused(&z);
+            assert!(
+                why.contains("plain TCP off the loopback interface") && why.contains("--insecure"),
+                "{why}"
+            );
+            let mut z = z.clone();
+            z.insecure = true;
+            z.check().unwrap();
+        }
+        assert!(refused(&ok(&["tls/10.1.2.3:7447"], &[])).contains("tls needs certificates"));
+        assert!(refused(&ok(&["udp/127.0.0.1:7447"], &[])).contains("not supported"));
+        let mut z = ok(&["tls/10.1.2.3:7447"], &[]);
+        z.tls = Some(TlsFiles {
+            ca: "/nonexistent/ca.pem".into(),
+            cert: "/nonexistent/c.pem".into(),
+            key: "/nonexistent/k.pem".into(),
+        });
+        assert!(refused(&z).contains("no such file"));
+        let mut z = ok(&["tcp/127.0.0.1:7447"], &[]);
+        z.tls = Some(TlsFiles {
+            ca: "/nonexistent/ca.pem".into(),
+            cert: "/nonexistent/c.pem".into(),
+            key: "/nonexistent/k.pem".into(),
+        });
+        assert!(refused(&z).contains("no tls/ endpoint"), "{}", refused(&z));
+    }
+
+    #[test]
+    fn modes_defaults_and_free_ports() {
+        let d = ZenohConfig::default();
+        assert!(!d.gossip && !d.insecure && !d.is_client());
+        assert_eq!(d.listen, vec!["tcp/127.0.0.1:0".to_owned()]);
+        let spoke = ZenohConfig::spoke("tcp/127.0.0.1:7447");
+        assert!(spoke.is_client() && spoke.listen.is_empty());
+        assert!(!ZenohConfig::hub("tcp/127.0.0.1:7447").is_client());
+        let z = ZenohConfig::from_endpoints(&["tcp/127.0.0.1:0#iface=lo".into()], &[]);
+        assert!(z.has_ephemeral());
+        let r = z.resolve_ports().unwrap();
+        assert!(!r.has_ephemeral());
+        let (proto, host, port, suffix) = split_endpoint(&r.listen[0]).unwrap();
+        assert_eq!((proto, host, suffix), ("tcp", "127.0.0.1", "#iface=lo"));
+        assert!(port > 0);
     }
 }
