@@ -10,33 +10,18 @@ freezing point, on a 1/30 degree lon/lat grid. Replace `fields_at` with your mod
 
 Prints one line per step and, at the end, one JSON line with what the ice sent back.
 """
-import argparse
-import json
 import math
-import sys
-from datetime import datetime, timezone
 
 import numpy as np
 
-from seaice_peer import Peer, PeerError, Schedule, lonlat_grid
+from seaice_peer import arguments, lonlat_grid, run_peer, schedule_of
 
 M2 = 2 * math.pi / (12.4206012 * 3600.0)   # rad s-1
 AXIS = math.radians(30.0)                  # bay axis, from north towards east (NNE)
 
 
-def parse_time(s):
-    return datetime.fromisoformat(s.replace("Z", "+00:00")).astimezone(timezone.utc).timestamp()
-
-
 def main():
-    a = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    a.add_argument("--connect", required=True, help="the ice's zenoh endpoint, e.g. tcp/127.0.0.1:7447")
-    a.add_argument("--run-id", required=True)
-    a.add_argument("--start", default="2000-01-24T00:40:00Z", help="model time of step 0 (UTC)")
-    a.add_argument("--interval", type=float, default=3600.0, help="coupling interval, s")
-    a.add_argument("--steps", type=int, default=48, help="steps of the run (the ice's scene decides)")
-    a.add_argument("--first-step", type=int, default=0, help="a restarted ice's step")
-    a.add_argument("--timeout", type=float, default=60.0, help="longest wait for the ice, s")
+    a = arguments(__doc__)
     a.add_argument("--plane-lat0", type=float, default=39.85,
                    help="latitude of the ice's plane origin (centre of its domain), for the totals")
     a.add_argument("--omit", action="append", default=[], help="leave a field out (a test of the ice's refusal)")
@@ -51,7 +36,7 @@ def main():
     # Distance along the bay axis from the mouth (39.0 N, 121.0 E), m.
     s = 6.371e6 * (np.radians(lat2 - 39.0) * math.cos(AXIS)
                    + np.radians(lon2 - 121.0) * math.cos(math.radians(40.0)) * math.sin(AXIS))
-    sched = Schedule(parse_time(args.start), args.interval, args.steps, args.first_step)
+    sched = schedule_of(args)
     provides = [f for f in ("u_ocean", "v_ocean", "ssh", "q_ocean", "t_freeze") if f not in args.omit]
     seen = []
     # The ice sends fluxes per unit cell area of its local plane, the equirectangular plane about
@@ -77,26 +62,12 @@ def main():
                "ssh": ssh, "q_ocean": np.full(s.shape, 2.0), "t_freeze": np.full(s.shape, 271.42)}
         return {n: out[n] for n in provides}
 
-    try:
-        peer = Peer.connect(args.connect, args.run_id, "ocean", args.timeout)
-    except PeerError as e:
-        print(f"ocean: {e}", file=sys.stderr, flush=True)
-        sys.exit(1)
-    try:
-        if args.skip_step is not None:
-            peer.skip_step = args.skip_step
-        fin = peer.run(sched, grid, provides, fields_at,
-                       log=lambda m: print(m, flush=True))
-        add(peer.last_feedback)
-        print(json.dumps({"component": "ocean", "steps": sched.steps - sched.first,
-                          "finish_step": fin["step"], "finish_time_s": fin["model_time_s"],
-                          "mean_ice_concentration": seen, "fresh_water_kg": totals["fw_kg"],
-                          "heat_j": totals["heat_j"]}), flush=True)
-    except PeerError as e:
-        print(f"ocean: {e}", file=sys.stderr, flush=True)
-        sys.exit(1)
-    finally:
-        peer.close()
+    def summary(peer):
+        add(peer.last_feedback)   # the feedback of the last step came with the last receive
+        return {"mean_ice_concentration": seen, "fresh_water_kg": totals["fw_kg"],
+                "heat_j": totals["heat_j"]}
+
+    run_peer(args, "ocean", sched, grid, provides, fields_at, summary, skip_step=args.skip_step)
 
 
 if __name__ == "__main__":

@@ -11,11 +11,14 @@ is sent to the ice as an Abort first, then raised as PeerError.
 
 Needs eclipse-zenoh (1.x) and numpy from PyPI, and seaice_wire.py (interfaces/python/).
 """
+import argparse
+import json
 import os
 import queue
 import sys
 import threading
 import time
+from datetime import datetime, timezone
 
 import numpy as np
 import zenoh
@@ -64,6 +67,51 @@ class Schedule:
     @property
     def end_s(self):
         return self.start_s + self.steps * self.interval_s
+
+
+def parse_time(s):
+    """Seconds since 1970-01-01 UTC of an ISO 8601 time such as 2000-01-24T00:40:00Z."""
+    return datetime.fromisoformat(s.replace("Z", "+00:00")).astimezone(timezone.utc).timestamp()
+
+
+def arguments(doc):
+    """The command line every peer takes: the ice's endpoint, the run id, the schedule (which
+    must be the ice's scene's) and the longest wait."""
+    a = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    a.add_argument("--connect", required=True, help="the ice's zenoh endpoint, e.g. tcp/127.0.0.1:7447")
+    a.add_argument("--run-id", required=True)
+    a.add_argument("--start", default="2000-01-24T00:40:00Z", help="model time of step 0 (UTC)")
+    a.add_argument("--interval", type=float, default=3600.0, help="coupling interval, s")
+    a.add_argument("--steps", type=int, default=48, help="steps of the run (the ice's scene decides)")
+    a.add_argument("--first-step", type=int, default=0, help="a restarted ice's step")
+    a.add_argument("--timeout", type=float, default=60.0, help="longest wait for the ice, s")
+    return a
+
+
+def schedule_of(args):
+    """The schedule the command line of `arguments` gives."""
+    return Schedule(parse_time(args.start), args.interval, args.steps, args.first_step)
+
+
+def run_peer(args, component, sched, grid, provides, fields_at, summary, skip_step=None):
+    """Connects as `component`, runs the protocol, then prints one JSON line: the steps, the
+    ice's Finish and `summary(peer)`. On an error, prints it and exits with status 1."""
+    try:
+        peer = Peer.connect(args.connect, args.run_id, component, args.timeout)
+    except PeerError as e:
+        print(f"{component}: {e}", file=sys.stderr, flush=True)
+        sys.exit(1)
+    try:
+        peer.skip_step = skip_step
+        fin = peer.run(sched, grid, provides, fields_at, log=lambda m: print(m, flush=True))
+        print(json.dumps({"component": component, "steps": sched.steps - sched.first,
+                          "finish_step": fin["step"], "finish_time_s": fin["model_time_s"],
+                          **summary(peer)}), flush=True)
+    except PeerError as e:
+        print(f"{component}: {e}", file=sys.stderr, flush=True)
+        sys.exit(1)
+    finally:
+        peer.close()
 
 
 def lonlat_grid(lon0, lat0, dlon, dlat, nx, ny):

@@ -123,6 +123,27 @@ pub fn describe_grid(g: &Grid) -> String {
     format!("{nx}×{ny} {kind}, id {:#018x}", codec::grid_id(g))
 }
 
+/// Checks that the model time `found` of a message of step `step` on `topic` is `expected`,
+/// within [`MODEL_TIME_TOLERANCE_S`].
+pub fn check_model_time(
+    topic: &str,
+    step: u64,
+    expected: f64,
+    found: f64,
+) -> Result<(), ProtocolError> {
+    let diff = found - expected;
+    if diff.is_nan() || diff.abs() > MODEL_TIME_TOLERANCE_S {
+        return Err(ProtocolError::ModelTime {
+            topic: topic.to_owned(),
+            step,
+            expected,
+            found,
+            diff,
+        });
+    }
+    Ok(())
+}
+
 /// Checks that `msg`, received on `topic`, is the field message of step `step` at the model time
 /// `schedule` gives for it, on `grid` (the producer's handshake grid).
 pub fn check_step_message(
@@ -146,18 +167,7 @@ pub fn check_step_message(
             found: msg.header.step,
         });
     }
-    let expected = schedule.time_of(step);
-    let found = msg.header.model_time_s;
-    let diff = found - expected;
-    if diff.is_nan() || diff.abs() > MODEL_TIME_TOLERANCE_S {
-        return Err(ProtocolError::ModelTime {
-            topic: topic.to_owned(),
-            step,
-            expected,
-            found,
-            diff,
-        });
-    }
+    check_model_time(topic, step, schedule.time_of(step), msg.header.model_time_s)?;
     let Some((_, set)) = msg.body.field_set() else {
         return Err(ProtocolError::NotFields {
             topic: topic.to_owned(),

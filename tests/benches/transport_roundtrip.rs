@@ -10,12 +10,12 @@
 //! Run: `cargo bench -p seaice-tests --bench transport_roundtrip` (add `-- --quick` for fewer
 //! iterations). Prints a Markdown table.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use interfaces::transport::{self, TransportConfig, zenoh::ZenohConfig};
 use interfaces::{Backend, ComponentName, Message, RunId, Stream, Topic, codec};
+use seaice_tests::bus::{Peer, free_port};
 use seaice_tests::testkit;
 
 const T: Duration = Duration::from_secs(60);
@@ -96,22 +96,6 @@ fn codec_seconds(msg: &Message, iters: usize) -> (f64, f64) {
     (median(&mut e), median(&mut d))
 }
 
-struct EchoProcess(Child);
-impl Drop for EchoProcess {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 /// Measures round trips; returns per-iteration seconds.
 fn round_trips(
     backend: Backend,
@@ -171,8 +155,7 @@ fn round_trips(
             }
         }));
     } else {
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_bus-peer"));
-        cmd.args([
+        let mut args: Vec<String> = [
             "echo",
             "--backend",
             backend.as_str(),
@@ -183,23 +166,20 @@ fn round_trips(
             "--from",
             "ocean",
             "--quiet",
-        ])
-        .args(["--count", &total.to_string()])
-        .args(["--spin-us", &spin.as_micros().to_string()])
-        .stdout(Stdio::piped());
+        ]
+        .map(String::from)
+        .to_vec();
+        args.extend(["--count".into(), total.to_string()]);
+        args.extend(["--spin-us".into(), spin.as_micros().to_string()]);
         if backend == Backend::Zenoh {
-            cmd.args(["--connect", &endpoint]);
+            args.extend(["--connect".into(), endpoint.clone()]);
         }
         if values == codec::Values::LeftToReceiver {
-            cmd.arg("--values-at-receiver");
+            args.push("--values-at-receiver".into());
         }
-        let mut child = cmd.spawn().expect("spawn bus-peer");
-        let mut line = String::new();
-        BufReader::new(child.stdout.take().unwrap())
-            .read_line(&mut line)
-            .unwrap();
-        assert_eq!(line.trim(), "ready");
-        _guard = Some(EchoProcess(child));
+        let peer = Peer::spawn(Path::new(env!("CARGO_BIN_EXE_bus-peer")), &args);
+        assert_eq!(peer.line(T), "ready");
+        _guard = Some(peer);
     }
     publisher.wait_for_subscribers(1, T).unwrap();
     let msgs: Vec<Message> = (0..2).map(|k| message(&run, s, k)).collect();

@@ -26,7 +26,7 @@
 
 use std::time::{Duration, Instant};
 
-use interfaces::protocol::{ProtocolError, Schedule, check_step_message};
+use interfaces::protocol::{ProtocolError, Schedule, check_model_time, check_step_message};
 use interfaces::transport::timing::{self, WireTimes};
 use interfaces::transport::{
     ABORT_LINGER, publish_abort, receive_first_from, receive_from, wait_for_subscribers_of,
@@ -670,19 +670,12 @@ fn coupled_loop(
                         },
                     });
                 }
-                let diff = header.model_time_s - end;
-                if diff.is_nan() || diff.abs() > interfaces::protocol::MODEL_TIME_TOLERANCE_S {
-                    return Err(CoupledError::Protocol {
+                check_model_time(&topic, steps, end, header.model_time_s).map_err(|source| {
+                    CoupledError::Protocol {
                         peer: peer.name.clone(),
-                        source: ProtocolError::ModelTime {
-                            topic,
-                            step: steps,
-                            expected: end,
-                            found: header.model_time_s,
-                            diff,
-                        },
-                    });
-                }
+                        source,
+                    }
+                })?;
             }
             other => {
                 return Err(CoupledError::Output(format!(

@@ -62,20 +62,18 @@ fn to_zenoh(z: &ZenohConfig) -> Result<zenoh::Config, TransportError> {
         })?,
         None => zenoh::Config::default(),
     };
-    let json = |v: &[String]| serde_json_list(v);
+    // Values as JSON: quoted and escaped strings, lists of them.
+    fn json<T: serde::Serialize + ?Sized>(v: &T) -> String {
+        serde_json::to_string(v).expect("strings and lists of strings serialize")
+    }
     let set = |c: &mut zenoh::Config, k: &str, v: &str| {
         c.insert_json5(k, v)
             .map_err(|e| err(format!("config {k} = {v}: {e}")))
     };
-    let quote = |p: &Path| serde_json_list(&[p.display().to_string()]);
     let mode = if z.is_client() { "client" } else { "peer" };
-    set(&mut c, "mode", &format!("\"{mode}\""))?;
+    set(&mut c, "mode", &json(mode))?;
     set(&mut c, "scouting/multicast/enabled", "false")?;
-    set(
-        &mut c,
-        "scouting/gossip/enabled",
-        if z.gossip { "true" } else { "false" },
-    )?;
+    set(&mut c, "scouting/gossip/enabled", &z.gossip.to_string())?;
     set(&mut c, "listen/endpoints", &json(&z.listen))?;
     set(&mut c, "connect/endpoints", &json(&z.connect))?;
     if z.is_client() {
@@ -89,48 +87,19 @@ fn to_zenoh(z: &ZenohConfig) -> Result<zenoh::Config, TransportError> {
     }
     set(&mut c, "transport/unicast/lowlatency", "false")?;
     if let Some(t) = &z.tls {
-        let one = |p: &Path| {
-            quote(p)
-                .trim_start_matches('[')
-                .trim_end_matches(']')
-                .to_owned()
-        };
-        set(
-            &mut c,
-            "transport/link/tls/root_ca_certificate",
-            &one(&t.ca),
-        )?;
-        set(
-            &mut c,
-            "transport/link/tls/listen_certificate",
-            &one(&t.cert),
-        )?;
-        set(
-            &mut c,
-            "transport/link/tls/listen_private_key",
-            &one(&t.key),
-        )?;
-        set(
-            &mut c,
-            "transport/link/tls/connect_certificate",
-            &one(&t.cert),
-        )?;
-        set(
-            &mut c,
-            "transport/link/tls/connect_private_key",
-            &one(&t.key),
-        )?;
+        let path = |p: &Path| json(&p.display().to_string());
+        for (key, p) in [
+            ("root_ca_certificate", &t.ca),
+            ("listen_certificate", &t.cert),
+            ("listen_private_key", &t.key),
+            ("connect_certificate", &t.cert),
+            ("connect_private_key", &t.key),
+        ] {
+            set(&mut c, &format!("transport/link/tls/{key}"), &path(p))?;
+        }
         set(&mut c, "transport/link/tls/enable_mtls", "true")?;
     }
     Ok(c)
-}
-
-fn serde_json_list(v: &[String]) -> String {
-    let items: Vec<String> = v
-        .iter()
-        .map(|s| format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\"")))
-        .collect();
-    format!("[{}]", items.join(","))
 }
 
 /// Number of liveliness tokens matching `key` (alive components or subscribers).
@@ -284,13 +253,6 @@ impl ZenohTransport {
             send_values: cfg.send_values,
             spin: cfg.receive_spin,
         })
-    }
-}
-
-impl ZenohTransport {
-    /// The endpoints this session listens on, ports resolved (what other processes connect to).
-    pub fn endpoints(&self) -> &[String] {
-        &self.endpoints
     }
 }
 
