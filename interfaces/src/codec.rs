@@ -15,9 +15,9 @@ use crate::catalogue;
 use crate::error::{DecodeError, EncodeError, ValidationError};
 use crate::grid::Grid;
 use crate::message::{
-    Body, Direction, FieldSet, FieldSpec, Handshake, MAGIC, Message, SCHEMA_VERSION,
+    Body, Direction, Field, FieldSpec, Handshake, Header, MAGIC, Message, SCHEMA_VERSION,
 };
-use crate::topic::Topic;
+use crate::topic::{Stream, Topic};
 
 pub use crate::limits::{
     MAX_FIELDS, MAX_MESSAGE_BYTES, MAX_NAME_LEN, MAX_REASON_LEN, PREAMBLE_LEN, fnv1a64,
@@ -32,7 +32,10 @@ pub fn config() -> WireConfig {
         .with_little_endian()
 }
 
-fn bincode_size<T: serde::Serialize>(value: &T, cfg: impl Config) -> Result<usize, EncodeError> {
+pub(crate) fn bincode_size<T: serde::Serialize>(
+    value: &T,
+    cfg: impl Config,
+) -> Result<usize, EncodeError> {
     let mut w = bincode::enc::write::SizeWriter::default();
     bincode::serde::encode_into_writer(value, &mut w, cfg)
         .map_err(|e| EncodeError::Bincode(e.to_string()))?;
@@ -120,11 +123,19 @@ pub fn encode_validated_into_uninit(
     msg: &Message,
     dst: &mut [MaybeUninit<u8>],
 ) -> Result<usize, EncodeError> {
+    encode_serde_into_uninit(msg, dst)
+}
+
+/// Encodes any value of the wire format with bincode into possibly uninitialised memory.
+pub(crate) fn encode_serde_into_uninit<T: serde::Serialize>(
+    value: &T,
+    dst: &mut [MaybeUninit<u8>],
+) -> Result<usize, EncodeError> {
     let mut w = UninitWriter { buf: dst, pos: 0 };
-    bincode::serde::encode_into_writer(msg, &mut w, config()).map_err(|e| match e {
+    bincode::serde::encode_into_writer(value, &mut w, config()).map_err(|e| match e {
         bincode::error::EncodeError::UnexpectedEnd => EncodeError::BufferTooSmall {
             have: w.buf.len(),
-            need: encoded_len(msg).unwrap_or(usize::MAX),
+            need: bincode_size(value, config()).unwrap_or(usize::MAX),
         },
         e => EncodeError::Bincode(e.to_string()),
     })?;
@@ -199,7 +210,7 @@ pub fn check_preamble(bytes: &[u8]) -> Result<(), DecodeError> {
 /// The typed error of a bincode decoding failure of a `len`-byte message: a cut message lacks a
 /// plausible number of bytes; a length prefix that claims more than any message may hold is
 /// corruption, not a cut.
-fn malformed(e: bincode::error::DecodeError, len: usize) -> DecodeError {
+pub(crate) fn malformed(e: bincode::error::DecodeError, len: usize) -> DecodeError {
     match e {
         bincode::error::DecodeError::UnexpectedEnd { additional }
             if additional <= MAX_MESSAGE_BYTES.saturating_sub(len) =>
@@ -242,13 +253,16 @@ pub fn decode_for(bytes: &[u8], topic: &Topic) -> Result<Message, DecodeError> {
 
 /// Checks that a message belongs on `topic` (stream, run and producer).
 pub fn check_belongs(msg: &Message, topic: &Topic) -> Result<(), DecodeError> {
-    let body = msg.body.stream();
-    if body != topic.stream || msg.header.run != topic.run || msg.header.producer != topic.producer
-    {
+    check_header_belongs(&msg.header, msg.body.stream(), topic)
+}
+
+/// [`check_belongs`] of a header and the stream of its body.
+pub fn check_header_belongs(h: &Header, body: Stream, topic: &Topic) -> Result<(), DecodeError> {
+    if body != topic.stream || h.run != topic.run || h.producer != topic.producer {
         return Err(DecodeError::WrongTopic {
             stream: body.as_str(),
-            run: msg.header.run.to_string(),
-            producer: msg.header.producer.to_string(),
+            run: h.run.to_string(),
+            producer: h.producer.to_string(),
             topic: topic.to_string(),
         });
     }
@@ -280,27 +294,98 @@ pub fn validate(msg: &Message) -> Result<(), ValidationError> {
 
 /// [`validate`], with or without the scan of every field value.
 pub fn validate_checking(msg: &Message, values: Values) -> Result<(), ValidationError> {
-    let h = &msg.header;
+    validate_parts(&msg.header, body_parts(&msg.body), values)
+}
+
+/// A body as the validator and the field-set writer see it, whether its fields are owned
+/// ([`Field`]) or borrowed from received bytes ([`crate::view::FieldView`]).
+pub(crate) enum BodyParts<'b, F> {
+    /// A handshake.
+    Handshake(&'b Handshake),
+    /// A control message.
+    Control,
+    /// A field set of a direction.
+    Fields(Direction, &'b Grid, &'b [F]),
+}
+
+fn body_parts(body: &Body) -> BodyParts<'_, Field> {
+    match body {
+        Body::Handshake(hs) => BodyParts::Handshake(hs),
+        Body::Control(_) => BodyParts::Control,
+        body => match body.field_set() {
+            Some((dir, set)) => BodyParts::Fields(dir, &set.grid, &set.fields),
+            None => BodyParts::Control,
+        },
+    }
+}
+
+/// What the validator and the writer need of a field: its name, unit and values as
+/// little-endian bytes (owned values on a little-endian machine are their own wire bytes;
+/// a received field is a slice of the received message).
+pub(crate) trait FieldValues {
+    /// Wire name.
+    fn name(&self) -> &str;
+    /// Unit.
+    fn unit(&self) -> &str;
+    /// The values as IEEE-754 binary64 little-endian bytes (a multiple of 8 long).
+    fn le_bytes(&self) -> std::borrow::Cow<'_, [u8]>;
+}
+
+impl FieldValues for Field {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn unit(&self) -> &str {
+        &self.unit
+    }
+    fn le_bytes(&self) -> std::borrow::Cow<'_, [u8]> {
+        #[cfg(target_endian = "little")]
+        {
+            // SAFETY: f64 has no padding; the slice covers exactly the vector's initialised
+            // elements; on a little-endian target the in-memory bytes are the wire bytes.
+            std::borrow::Cow::Borrowed(unsafe {
+                std::slice::from_raw_parts(
+                    self.data.as_ptr().cast::<u8>(),
+                    std::mem::size_of_val(self.data.as_slice()),
+                )
+            })
+        }
+        #[cfg(not(target_endian = "little"))]
+        {
+            std::borrow::Cow::Owned(self.data.iter().flat_map(|v| v.to_le_bytes()).collect())
+        }
+    }
+}
+
+/// Checks a header and a body against the contract ([`validate_checking`] for owned and
+/// borrowed messages alike).
+pub(crate) fn validate_parts<F: FieldValues>(
+    h: &Header,
+    body: BodyParts<'_, F>,
+    values: Values,
+) -> Result<(), ValidationError> {
     number(
         "model_time_s",
         h.model_time_s,
         h.model_time_s.is_finite(),
         "model time must be finite",
     )?;
-    let expected_grid = msg.body.grid().map_or(0, grid_id);
+    let grid = match &body {
+        BodyParts::Handshake(hs) => hs.grid.as_ref(),
+        BodyParts::Control => None,
+        BodyParts::Fields(_, grid, _) => Some(*grid),
+    };
+    let expected_grid = grid.map_or(0, grid_id);
     if h.grid_id != expected_grid {
         return Err(ValidationError::GridId {
             header: h.grid_id,
             body: expected_grid,
         });
     }
-    match &msg.body {
-        Body::Handshake(hs) => validate_handshake(hs),
-        Body::Control(_) => Ok(()),
-        body => match body.field_set() {
-            Some((dir, set)) => validate_field_set(dir, set, values),
-            None => Ok(()),
-        },
+    match body {
+        BodyParts::Handshake(hs) => validate_handshake(hs),
+        BodyParts::Control => Ok(()),
+        BodyParts::Fields(dir, grid, fields) => validate_field_set(dir, grid, fields, values),
     }
 }
 
@@ -357,75 +442,326 @@ fn validate_handshake(hs: &Handshake) -> Result<(), ValidationError> {
     validate_specs(&hs.needs)
 }
 
-/// Index of the first value outside `[min, max]` (NaN included), if any. The fast path is a
-/// branch-free scan the compiler vectorises; the slow path runs only on failure.
-fn first_out_of_range(data: &[f64], min: f64, max: f64) -> Option<usize> {
-    let in_range = |c: &[f64]| {
-        let mut m = true;
-        for &v in c {
-            m &= (v >= min) & (v <= max);
+/// Values per chunk of the scans and of the check-and-copy writer: 32 KiB, so a chunk checked is
+/// still in L1 when it is copied (the source is read from memory once).
+const CHUNK_VALUES: usize = 4096;
+
+/// The value at `index` of little-endian f64 bytes.
+pub(crate) fn le_value(bytes: &[u8], index: usize) -> f64 {
+    let mut b = [0u8; 8];
+    b.copy_from_slice(&bytes[index * 8..index * 8 + 8]);
+    f64::from_le_bytes(b)
+}
+
+/// Whether every value of little-endian f64 bytes lies in `[min, max]` (NaN fails): a
+/// branch-free loop the compiler vectorises (unaligned loads cost nothing extra on x86-64).
+/// Written plainly on purpose: unrolled by hand into blocks of eight or with several
+/// accumulators it measured slower, by up to 7× with AVX-512.
+#[inline(always)]
+fn all_in_range_portable(bytes: &[u8], min: f64, max: f64) -> bool {
+    let mut ok = true;
+    for c in bytes.chunks_exact(8) {
+        let v = f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]);
+        ok &= (v >= min) & (v <= max);
+    }
+    ok
+}
+
+/// [`all_in_range_portable`] compiled for AVX2 (four values per comparison).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn all_in_range_avx2(bytes: &[u8], min: f64, max: f64) -> bool {
+    all_in_range_portable(bytes, min, max)
+}
+
+/// [`all_in_range_portable`] compiled for AVX-512 (eight values per comparison).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq")]
+fn all_in_range_avx512(bytes: &[u8], min: f64, max: f64) -> bool {
+    all_in_range_portable(bytes, min, max)
+}
+
+/// Whether every value lies in `[min, max]`, with the widest vector instructions the
+/// processor has (chosen at run time; comparisons are exact, so every build gives the same
+/// answer). The baseline x86-64 build (SSE2) scans no faster than `memcpy` copies; AVX2 and
+/// AVX-512 scan two to four times faster, which is what lets the writer check while it copies.
+fn all_in_range(bytes: &[u8], min: f64, max: f64) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+        {
+            // SAFETY: the processor has the features the function is compiled for.
+            return unsafe { all_in_range_avx512(bytes, min, max) };
         }
-        m
-    };
-    let mut chunks = data.chunks_exact(16);
-    let ok = chunks.all(in_range) && in_range(chunks.remainder());
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe { all_in_range_avx2(bytes, min, max) };
+        }
+    }
+    all_in_range_portable(bytes, min, max)
+}
+
+/// Index of the first value outside `[min, max]` (NaN included) of little-endian f64 bytes,
+/// if any. The fast path is the branch-free scan; the slow path runs only on failure.
+pub(crate) fn first_out_of_range(bytes: &[u8], min: f64, max: f64) -> Option<usize> {
+    let ok = bytes
+        .chunks(CHUNK_VALUES * 8)
+        .all(|c| all_in_range(c, min, max));
     if ok {
         None
     } else {
-        data.iter().position(|&v| !(v >= min && v <= max))
+        (0..bytes.len() / 8).find(|&k| {
+            let v = le_value(bytes, k);
+            !(v >= min && v <= max)
+        })
     }
 }
 
-fn validate_field_set(
+/// Copies little-endian f64 bytes into `dst` (as long), checking each chunk against
+/// `range` just before it is copied. On a value out of range returns its index; what was
+/// copied before it is left in `dst` (the caller discards the buffer).
+fn copy_checked(
+    src: &[u8],
+    dst: &mut [MaybeUninit<u8>],
+    range: Option<(f64, f64)>,
+) -> Result<(), usize> {
+    debug_assert_eq!(src.len(), dst.len());
+    for (k, (s, d)) in src
+        .chunks(CHUNK_VALUES * 8)
+        .zip(dst.chunks_mut(CHUNK_VALUES * 8))
+        .enumerate()
+    {
+        if let Some((min, max)) = range
+            && !all_in_range(s, min, max)
+        {
+            let at = first_out_of_range(s, min, max).unwrap_or(0);
+            return Err(k * CHUNK_VALUES + at);
+        }
+        // SAFETY: `s` and `d` have the same length (chunks of equal slices); distinct
+        // buffers; writing bytes into MaybeUninit<u8> storage is always allowed.
+        unsafe {
+            std::ptr::copy_nonoverlapping(s.as_ptr(), d.as_mut_ptr().cast::<u8>(), s.len());
+        }
+    }
+    Ok(())
+}
+
+fn value_error(
+    name: &str,
+    nx: usize,
+    index: usize,
+    value: f64,
+    q: &catalogue::Quantity,
+) -> ValidationError {
+    ValidationError::FieldValue {
+        name: name.to_string(),
+        index,
+        i: index % nx,
+        j: index / nx,
+        value,
+        min: q.min,
+        max: q.max,
+        unit: q.unit,
+    }
+}
+
+fn validate_field_set<F: FieldValues>(
     dir: Direction,
-    set: &FieldSet,
+    grid: &Grid,
+    fields: &[F],
     values: Values,
 ) -> Result<(), ValidationError> {
-    set.grid.validate()?;
-    let (nx, _) = set.grid.shape();
-    let points = set.grid.len();
-    for (k, f) in set.fields.iter().enumerate() {
-        let q = catalogue::lookup(dir, &f.name).ok_or_else(|| ValidationError::UnknownField {
-            name: f.name.clone(),
-            direction: format!("{dir:?}"),
-        })?;
-        if q.unit != f.unit {
-            return Err(ValidationError::WrongUnit {
-                name: f.name.clone(),
-                unit: f.unit.clone(),
-                expected: q.unit,
-            });
-        }
-        if set.fields[..k].iter().any(|o| o.name == f.name) {
-            return Err(ValidationError::DuplicateField {
-                name: f.name.clone(),
-            });
-        }
-        if f.data.len() != points {
+    grid.validate()?;
+    let (nx, _) = grid.shape();
+    let points = grid.len();
+    for (k, f) in fields.iter().enumerate() {
+        let q = quantity_of(dir, fields, k)?;
+        let bytes = f.le_bytes();
+        if bytes.len() / 8 != points {
             return Err(ValidationError::FieldLength {
-                name: f.name.clone(),
-                len: f.data.len(),
+                name: f.name().to_string(),
+                len: bytes.len() / 8,
                 expected: points,
             });
         }
         if values == Values::LeftToReceiver {
             continue;
         }
-        if let Some(index) = first_out_of_range(&f.data, q.min, q.max) {
-            let nx = nx as usize;
-            return Err(ValidationError::FieldValue {
-                name: f.name.clone(),
-                index,
-                i: index % nx,
-                j: index / nx,
-                value: f.data[index],
-                min: q.min,
-                max: q.max,
-                unit: q.unit,
-            });
+        if let Some(index) = first_out_of_range(&bytes, q.min, q.max) {
+            let value = le_value(&bytes, index);
+            return Err(value_error(f.name(), nx as usize, index, value, q));
         }
     }
     Ok(())
+}
+
+/// The catalogue entry of field `k` of a set, after checking its unit and that its name is
+/// not used by an earlier field.
+fn quantity_of<F: FieldValues>(
+    dir: Direction,
+    fields: &[F],
+    k: usize,
+) -> Result<&'static catalogue::Quantity, ValidationError> {
+    let f = &fields[k];
+    let q = catalogue::lookup(dir, f.name()).ok_or_else(|| ValidationError::UnknownField {
+        name: f.name().to_string(),
+        direction: format!("{dir:?}"),
+    })?;
+    if q.unit != f.unit() {
+        return Err(ValidationError::WrongUnit {
+            name: f.name().to_string(),
+            unit: f.unit().to_string(),
+            expected: q.unit,
+        });
+    }
+    if fields[..k].iter().any(|o| o.name() == f.name()) {
+        return Err(ValidationError::DuplicateField {
+            name: f.name().to_string(),
+        });
+    }
+    Ok(q)
+}
+
+/// A message the transports can send: an owned [`Message`] or a borrowed
+/// [`crate::view::MessageView`]. The two write the same bytes for the same content.
+pub trait Encode {
+    /// The header.
+    fn header(&self) -> &Header;
+    /// The stream its body travels on.
+    fn stream(&self) -> Stream;
+    /// Checks everything but the field values (names, units, sizes, grid id, times) and
+    /// returns the encoded size; [`Encode::write_checked_into`] then checks the values while
+    /// it writes them.
+    fn structure_len(&self) -> Result<usize, EncodeError>;
+    /// Writes the message into `dst` (at least [`Encode::structure_len`] bytes), checking
+    /// every field value against its range on the way when `values` is
+    /// [`Values::Checked`]; returns the bytes written. On a value out of range it fails and
+    /// the caller discards `dst`.
+    fn write_checked_into(
+        &self,
+        dst: &mut [MaybeUninit<u8>],
+        values: Values,
+    ) -> Result<usize, EncodeError>;
+}
+
+impl Encode for Message {
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn stream(&self) -> Stream {
+        self.body.stream()
+    }
+    fn structure_len(&self) -> Result<usize, EncodeError> {
+        checked_len_checking(self, Values::LeftToReceiver)
+    }
+    fn write_checked_into(
+        &self,
+        dst: &mut [MaybeUninit<u8>],
+        values: Values,
+    ) -> Result<usize, EncodeError> {
+        match body_parts(&self.body) {
+            BodyParts::Fields(dir, grid, fields) => {
+                write_field_set(&self.header, dir, grid, fields, dst, values)
+            }
+            _ => encode_validated_into_uninit(self, dst),
+        }
+    }
+}
+
+/// Validates (values checked while they are written) and encodes any [`Encode`] into a new
+/// vector.
+pub fn encode_any_to_vec(msg: &dyn Encode, values: Values) -> Result<Vec<u8>, EncodeError> {
+    let len = msg.structure_len()?;
+    let mut out: Vec<u8> = Vec::with_capacity(len);
+    let written = msg.write_checked_into(out.spare_capacity_mut(), values)?;
+    if written != len {
+        return Err(EncodeError::Bincode(format!(
+            "the writer wrote {written} bytes of a {len}-byte message"
+        )));
+    }
+    // SAFETY: the writer initialised the first `written` bytes of the spare capacity.
+    unsafe { out.set_len(written) };
+    Ok(out)
+}
+
+/// The bincode variant index of the body of a field set of `dir` (the order of [`Body`]).
+fn body_tag(dir: Direction) -> u32 {
+    match dir {
+        Direction::OceanToIce => 1,
+        Direction::AtmosphereToIce => 2,
+        Direction::IceToOcean => 3,
+        Direction::IceToAtmosphere => 4,
+    }
+}
+
+/// Writes a field-set message in the layout bincode gives it (`docs/wire-format.md`:
+/// header, body tag u32, grid, u64 field count, per field name, unit and data as byte
+/// strings with u64 lengths), the structure already checked, the values checked chunk by
+/// chunk while they are copied.
+pub(crate) fn write_field_set<F: FieldValues>(
+    header: &Header,
+    dir: Direction,
+    grid: &Grid,
+    fields: &[F],
+    dst: &mut [MaybeUninit<u8>],
+    values: Values,
+) -> Result<usize, EncodeError> {
+    let need = bincode_size(header, config())?
+        + 4
+        + bincode_size(grid, config())?
+        + 8
+        + fields
+            .iter()
+            .map(|f| 24 + f.name().len() + f.unit().len() + f.le_bytes().len())
+            .sum::<usize>();
+    if dst.len() < need {
+        return Err(EncodeError::BufferTooSmall {
+            have: dst.len(),
+            need,
+        });
+    }
+    // From here on no write can run past the end of `dst`.
+    let failed = |e: bincode::error::EncodeError| EncodeError::Bincode(e.to_string());
+    let mut w = UninitWriter { buf: dst, pos: 0 };
+    bincode::serde::encode_into_writer(header, &mut w, config()).map_err(failed)?;
+    put(&mut w, &body_tag(dir).to_le_bytes()).map_err(failed)?;
+    bincode::serde::encode_into_writer(grid, &mut w, config()).map_err(failed)?;
+    put(&mut w, &(fields.len() as u64).to_le_bytes()).map_err(failed)?;
+    let (nx, _) = grid.shape();
+    for (k, f) in fields.iter().enumerate() {
+        for s in [f.name(), f.unit()] {
+            put(&mut w, &(s.len() as u64).to_le_bytes()).map_err(failed)?;
+            put(&mut w, s.as_bytes()).map_err(failed)?;
+        }
+        let bytes = f.le_bytes();
+        put(&mut w, &(bytes.len() as u64).to_le_bytes()).map_err(failed)?;
+        let end = w.pos + bytes.len();
+        let range = match values {
+            Values::Checked => {
+                let q = quantity_of(dir, fields, k)?;
+                Some((q, (q.min, q.max)))
+            }
+            Values::LeftToReceiver => None,
+        };
+        copy_checked(&bytes, &mut w.buf[w.pos..end], range.map(|r| r.1)).map_err(|index| {
+            let q = range.expect("only a checked copy fails").0;
+            EncodeError::Invalid(value_error(
+                f.name(),
+                nx as usize,
+                index,
+                le_value(&bytes, index),
+                q,
+            ))
+        })?;
+        w.pos = end;
+    }
+    Ok(w.pos)
+}
+
+fn put(w: &mut UninitWriter<'_>, bytes: &[u8]) -> Result<(), bincode::error::EncodeError> {
+    bincode::enc::write::Writer::write(w, bytes)
 }
 
 #[cfg(test)]

@@ -10,6 +10,8 @@
 //! - [`message`]: the messages (header, handshake, field sets, control);
 //! - [`catalogue`]: every field of every stream with its SI unit and accepted range;
 //! - [`codec`]: serde + bincode with fixed-width little-endian integers, validating decoder;
+//! - [`view`]: a received message read in place, its field values borrowed from the received
+//!   bytes;
 //! - [`diagnostics`]: the JSON records of the diagnostics stream;
 //! - [`signals`]: SIGINT/SIGTERM handling shared by every backend;
 //! - [`transport`]: the [`Transport`](transport::Transport) trait and its backends
@@ -33,6 +35,7 @@ pub mod protocol;
 pub mod signals;
 pub mod topic;
 pub mod transport;
+pub mod view;
 mod wire;
 
 pub use error::{DecodeError, EncodeError, NameError, ValidationError};
@@ -45,3 +48,4 @@ pub use topic::{Stream, Topic};
 pub use transport::{
     Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
 };
+pub use view::MessageView;

@@ -22,9 +22,8 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use interfaces::transport::TransportError;
-use interfaces::{
-    Body, ComponentName, Control, PeerState, Stream, Subscriber, Topic, Transport, codec,
-};
+use interfaces::view::{self, BodyView};
+use interfaces::{ComponentName, Control, PeerState, Stream, Subscriber, Topic, Transport};
 
 use crate::file::{RecordError, RecordingWriter};
 
@@ -150,10 +149,11 @@ impl State {
                 .unwrap_or(self.last_time_s);
             self.writer()?.write_json(&name, time, wall_ns(), bytes)?;
         } else {
-            let time = match codec::decode_for(bytes, topic) {
+            // Checked in place (a view of the received bytes): the values are not copied.
+            let time = match view::decode_view_for(bytes, topic) {
                 Ok(m) => {
                     let time = m.header.model_time_s;
-                    self.note(&topic.producer, m.body);
+                    self.note(&topic.producer, &m.body);
                     if loggable(time) {
                         time
                     } else {
@@ -186,16 +186,16 @@ impl State {
     }
 
     /// Notes what a message of `producer` says of the run's progress (handshake, finish, abort).
-    fn note(&mut self, producer: &ComponentName, body: Body) {
+    fn note(&mut self, producer: &ComponentName, body: &BodyView<'_>) {
         match body {
-            Body::Handshake(_) if !self.announced.contains(producer) => {
+            BodyView::Handshake(_) if !self.announced.contains(producer) => {
                 self.announced.push(producer.clone());
             }
-            Body::Control(Control::Finish) if !self.finished.contains(producer) => {
+            BodyView::Control(Control::Finish) if !self.finished.contains(producer) => {
                 self.finished.push(producer.clone());
             }
-            Body::Control(Control::Abort { reason }) if self.abort.is_none() => {
-                self.abort = Some((producer.to_string(), reason));
+            BodyView::Control(Control::Abort { reason }) if self.abort.is_none() => {
+                self.abort = Some((producer.to_string(), reason.clone()));
             }
             _ => {}
         }

@@ -5,7 +5,10 @@
 //! payload size; a `bus-peer echo` process (a separate OS process; for the in-process backend a
 //! thread) receives and decodes it, re-encodes it under its own name and publishes it back; this
 //! process receives and decodes it. So a round trip moves the payload twice and runs two encodes
-//! and two decodes. The floor is two `memcpy`s of the payload (there and back).
+//! and two decodes. The floor is two `memcpy`s of the payload (there and back). The "borrowed
+//! views" rows decode into a [`interfaces::MessageView`] of the received bytes (the
+//! shared-memory sample for iceoryx2) instead of an owned message, and the echo forwards the
+//! view.
 //!
 //! Run: `cargo bench -p seaice-tests --bench transport_roundtrip` (add `-- --quick` for fewer
 //! iterations). Prints a Markdown table.
@@ -81,19 +84,36 @@ fn memcpy_seconds(bytes: usize, iters: usize) -> f64 {
     median(&mut t)
 }
 
-fn codec_seconds(msg: &Message, iters: usize) -> (f64, f64) {
+/// Median seconds of: bincode's encode (validate, then write), the transports' writer (check
+/// while copying), the owned decode (copy, then check) and the view decode (check in place).
+fn codec_seconds(msg: &Message, iters: usize) -> [f64; 4] {
+    use codec::Encode;
     let bytes = codec::encode_to_vec(msg).unwrap();
     let mut buf = vec![0u8; bytes.len()];
-    let (mut e, mut d) = (Vec::new(), Vec::new());
+    let mut uninit: Vec<u8> = Vec::with_capacity(bytes.len());
+    let mut t: [Vec<f64>; 4] = Default::default();
     for _ in 0..iters.max(20) {
         let t0 = Instant::now();
         codec::encode_into(msg, &mut buf).unwrap();
-        e.push(t0.elapsed().as_secs_f64());
+        t[0].push(t0.elapsed().as_secs_f64());
+        let t0 = Instant::now();
+        let len = msg.structure_len().unwrap();
+        let n = msg
+            .write_checked_into(
+                &mut uninit.spare_capacity_mut()[..len],
+                codec::Values::Checked,
+            )
+            .unwrap();
+        std::hint::black_box(n);
+        t[1].push(t0.elapsed().as_secs_f64());
         let t0 = Instant::now();
         std::hint::black_box(codec::decode(&bytes).unwrap());
-        d.push(t0.elapsed().as_secs_f64());
+        t[2].push(t0.elapsed().as_secs_f64());
+        let t0 = Instant::now();
+        std::hint::black_box(interfaces::view::decode_view(&bytes).unwrap());
+        t[3].push(t0.elapsed().as_secs_f64());
     }
-    (median(&mut e), median(&mut d))
+    t.map(|mut v| median(&mut v))
 }
 
 /// Measures round trips; returns per-iteration seconds.
@@ -101,6 +121,7 @@ fn round_trips(
     backend: Backend,
     spin: Duration,
     values: codec::Values,
+    views: bool,
     s: &Size,
     warm: usize,
 ) -> Vec<f64> {
@@ -177,6 +198,9 @@ fn round_trips(
         if values == codec::Values::LeftToReceiver {
             args.push("--values-at-receiver".into());
         }
+        if views {
+            args.push("--view".into());
+        }
         let peer = Peer::spawn(Path::new(env!("CARGO_BIN_EXE_bus-peer")), &args);
         assert_eq!(peer.line(T), "ready");
         _guard = Some(peer);
@@ -188,9 +212,16 @@ fn round_trips(
         let m = &msgs[i % 2];
         let t0 = Instant::now();
         publisher.publish(m).unwrap();
-        let got = back.receive(T).unwrap();
+        let step = if views {
+            let mut step = None;
+            back.receive_view(T, &mut |v| step = Some(v.header.step))
+                .unwrap();
+            step
+        } else {
+            Some(back.receive(T).unwrap().header.step)
+        };
         let dt = t0.elapsed().as_secs_f64();
-        assert_eq!(got.header.step, m.header.step);
+        assert_eq!(step, Some(m.header.step));
         if i >= warm {
             times.push(dt);
         }
@@ -212,6 +243,8 @@ fn fmt_time(s: f64) -> String {
 fn main() {
     interfaces::alloc::keep_freed_memory();
     let quick = std::env::args().any(|a| a == "--quick");
+    // Only the codec table (no transports): TRANSPORT_BENCH_CODEC_ONLY=1.
+    let codec_only = std::env::var_os("TRANSPORT_BENCH_CODEC_ONLY").is_some();
     println!(
         "| backend | payload | round trip (median) | p90 | throughput (2×payload / RTT) | 2×memcpy floor | RTT / floor |"
     );
@@ -225,34 +258,49 @@ fn main() {
         let payload = s.nx as usize * s.ny as usize * 8;
         let floor = 2.0 * memcpy_seconds(payload, s.iters * 5);
         let run = RunId::new("bench").unwrap();
-        let (enc, dec) = codec_seconds(&message(&run, &s, 0), s.iters);
-        codec_rows.push((s.label, enc, dec, floor / 2.0));
+        let times = codec_seconds(&message(&run, &s, 0), s.iters);
+        codec_rows.push((s.label, times, floor / 2.0));
         let spin = interfaces::transport::DEFAULT_RECEIVE_SPIN;
         let (both, recv) = (codec::Values::Checked, codec::Values::LeftToReceiver);
-        for (backend, spin, values, label) in [
-            (Backend::InProcess, spin, both, "inproc"),
-            (Backend::Iceoryx2, spin, both, "iceoryx2"),
+        let rows: [(Backend, Duration, codec::Values, bool, &str); 8] = [
+            (Backend::InProcess, spin, both, false, "inproc"),
+            (Backend::Iceoryx2, spin, both, false, "iceoryx2"),
             (
                 Backend::Iceoryx2,
                 spin,
                 recv,
+                false,
                 "iceoryx2, values checked at the receiver only",
+            ),
+            (
+                Backend::Iceoryx2,
+                spin,
+                both,
+                true,
+                "iceoryx2, borrowed views",
             ),
             (
                 Backend::Iceoryx2,
                 Duration::ZERO,
                 both,
+                false,
                 "iceoryx2, event only",
             ),
-            (Backend::Zenoh, spin, both, "zenoh"),
+            (Backend::Zenoh, spin, both, false, "zenoh"),
             (
                 Backend::Zenoh,
                 spin,
                 recv,
+                false,
                 "zenoh, values checked at the receiver only",
             ),
-        ] {
-            let mut t = round_trips(backend, spin, values, &s, (s.iters / 10).max(5));
+            (Backend::Zenoh, spin, both, true, "zenoh, borrowed views"),
+        ];
+        for (backend, spin, values, views, label) in rows {
+            if codec_only {
+                break;
+            }
+            let mut t = round_trips(backend, spin, values, views, &s, (s.iters / 10).max(5));
             let med = median(&mut t);
             let p = p90(&mut t);
             println!(
@@ -268,13 +316,17 @@ fn main() {
         }
     }
     println!();
-    println!("| payload | encode (validate + write) | decode (parse + validate) | memcpy |");
-    println!("|---|---|---|---|");
-    for (label, e, d, m) in codec_rows {
+    println!(
+        "| payload | encode, bincode (validate, then write) | encode, transports' writer (check while copying) | decode, owned (copy, then check) | decode, view (check in place) | memcpy |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for (label, [e, w, d, v], m) in codec_rows {
         println!(
-            "| {label} | {} | {} | {} |",
+            "| {label} | {} | {} | {} | {} | {} |",
             fmt_time(e),
+            fmt_time(w),
             fmt_time(d),
+            fmt_time(v),
             fmt_time(m)
         );
     }

@@ -8,10 +8,9 @@ use std::time::{Duration, Instant};
 
 use super::{
     Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
-    check_topic, timing, wait_for_message,
+    check_encoded, check_topic, timing, wait_for_message,
 };
 use crate::codec;
-use crate::message::Message;
 use crate::names::{ComponentName, RunId};
 use crate::topic::Topic;
 
@@ -153,20 +152,15 @@ impl Publisher for InProcPublisher {
     fn topic(&self) -> &Topic {
         &self.topic
     }
-    fn publish(&mut self, msg: &Message) -> Result<(), TransportError> {
+    fn publish_any(&mut self, msg: &dyn codec::Encode) -> Result<(), TransportError> {
         let bytes = timing::encoding(|| {
             check_topic(&self.topic, msg)?;
-            Ok::<_, TransportError>(codec::encode_to_vec_checking(msg, self.values)?)
+            Ok::<_, TransportError>(codec::encode_any_to_vec(msg, self.values)?)
         })?;
         timing::sending(|| self.deliver(&bytes))
     }
     fn publish_encoded(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        timing::decoding(|| codec::decode_for(bytes, &self.topic)).map_err(|source| {
-            TransportError::Decode {
-                topic: self.key.clone(),
-                source,
-            }
-        })?;
+        check_encoded(&self.topic, bytes)?;
         timing::sending(|| self.deliver(bytes))
     }
     fn publish_diagnostics(&mut self, json: &str) -> Result<(), TransportError> {

@@ -41,10 +41,9 @@ use iceoryx2::service::service_hash::ServiceHash;
 
 use super::{
     Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
-    check_termination, check_topic, timing, wait_for_message,
+    check_encoded, check_termination, check_topic, timing, wait_for_message,
 };
 use crate::codec;
-use crate::message::Message;
 use crate::names::{ComponentName, RunId};
 use crate::topic::{TOPIC_PREFIX, Topic};
 
@@ -606,10 +605,13 @@ impl IoxPublisher {
     /// Sends `bytes` as they are (the callers check them first).
     fn send_bytes(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
         self.send_with(bytes.len(), |buf| {
-            for (d, s) in buf.iter_mut().zip(bytes) {
-                d.write(*s);
-            }
-            Ok(bytes.len().min(buf.len()))
+            let n = bytes.len().min(buf.len());
+            // SAFETY: `n` bytes fit in both; the sample is a distinct buffer; writing bytes
+            // into MaybeUninit<u8> storage is always allowed.
+            unsafe {
+                std::ptr::copy_nonoverlapping(bytes.as_ptr(), buf.as_mut_ptr().cast::<u8>(), n)
+            };
+            Ok(n)
         })
     }
 
@@ -649,18 +651,19 @@ impl Publisher for IoxPublisher {
     fn topic(&self) -> &Topic {
         &self.topic
     }
-    fn publish(&mut self, msg: &Message) -> Result<(), TransportError> {
+    fn publish_any(&mut self, msg: &dyn codec::Encode) -> Result<(), TransportError> {
         let len = timing::encoding(|| {
             check_topic(&self.topic, msg)?;
-            Ok::<_, TransportError>(codec::checked_len_checking(msg, self.values)?)
+            Ok::<_, TransportError>(msg.structure_len()?)
         })?;
         // The encoder writes into the loaned shared memory: its time is encoding, the rest of
         // the send (loan, deliver, notify) is the transport's.
         let clock = Instant::now();
         let mut encoding = Duration::ZERO;
+        let values = self.values;
         let sent = self.send_with(len, |buf| {
             let clock = Instant::now();
-            let written = codec::encode_validated_into_uninit(msg, buf);
+            let written = msg.write_checked_into(buf, values);
             encoding = clock.elapsed();
             Ok(written?)
         });
@@ -669,12 +672,7 @@ impl Publisher for IoxPublisher {
         sent
     }
     fn publish_encoded(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        timing::decoding(|| codec::decode_for(bytes, &self.topic)).map_err(|source| {
-            TransportError::Decode {
-                topic: self.topic.to_string(),
-                source,
-            }
-        })?;
+        check_encoded(&self.topic, bytes)?;
         timing::sending(|| self.send_bytes(bytes))
     }
     fn publish_diagnostics(&mut self, json: &str) -> Result<(), TransportError> {

@@ -24,6 +24,7 @@ use crate::error::{DecodeError, EncodeError};
 use crate::message::Message;
 use crate::names::{ComponentName, RunId};
 use crate::topic::Topic;
+use crate::view::{self, MessageView};
 
 pub mod inproc;
 #[cfg(feature = "iceoryx2")]
@@ -183,12 +184,26 @@ pub trait Publisher {
     /// The topic.
     fn topic(&self) -> &Topic;
 
-    /// Validates, encodes and sends a message. Fails without sending if the message is invalid
-    /// or does not belong on this topic's stream.
-    fn publish(&mut self, msg: &Message) -> Result<(), TransportError>;
+    /// Validates, encodes and sends a message, owned or a view. Fails without sending if the
+    /// message is invalid or does not belong on this topic's stream. The structure is checked
+    /// first; the values are checked as they are written (into the loaned shared-memory sample
+    /// for iceoryx2), so each is read once.
+    fn publish_any(&mut self, msg: &dyn codec::Encode) -> Result<(), TransportError>;
+
+    /// [`Publisher::publish_any`] of an owned message.
+    fn publish(&mut self, msg: &Message) -> Result<(), TransportError> {
+        self.publish_any(msg)
+    }
+
+    /// [`Publisher::publish_any`] of a view (e.g. one received, forwarded with a new header):
+    /// its values are copied from where they lie straight into the outgoing message.
+    fn publish_view(&mut self, view: &MessageView<'_>) -> Result<(), TransportError> {
+        self.publish_any(view)
+    }
 
     /// Sends bytes that already are an encoded message (replay). They are checked with
-    /// [`codec::decode_for`] first, so nothing invalid leaves this process.
+    /// [`view::decode_view_for`] first (everything [`codec::decode_for`] checks, without
+    /// copying the values out), so nothing invalid leaves this process.
     fn publish_encoded(&mut self, bytes: &[u8]) -> Result<(), TransportError>;
 
     /// Sends a diagnostics record (a JSON object) on this diagnostics topic, checked with
@@ -259,12 +274,43 @@ pub trait Subscriber {
         }
     }
 
+    /// Receives the next message as a [`MessageView`] of the received bytes (for iceoryx2:
+    /// of the shared-memory sample, without copying it), checked exactly as
+    /// [`Subscriber::receive`] checks, and hands it to `f`. The view lives only during `f`:
+    /// copy out what must outlive it.
+    fn receive_view(
+        &mut self,
+        timeout: Duration,
+        f: &mut dyn FnMut(&MessageView<'_>),
+    ) -> Result<(), TransportError> {
+        let topic = self.topic().clone();
+        let mut out = None;
+        self.next_with(timeout, &mut |b| {
+            out = Some(
+                timing::decoding(|| view::decode_view_for(b, &topic)).map(|v| {
+                    f(&v);
+                }),
+            )
+        })?;
+        match out {
+            Some(Ok(())) => Ok(()),
+            Some(Err(source)) => Err(TransportError::Decode {
+                topic: self.topic().to_string(),
+                source,
+            }),
+            None => Err(TransportError::backend(
+                "transport",
+                "receive produced no message",
+            )),
+        }
+    }
+
     /// Receives the next message as bytes, checked to be a valid message of this stream.
     fn receive_encoded(&mut self, timeout: Duration) -> Result<Vec<u8>, TransportError> {
         let topic = self.topic().clone();
         let mut out = None;
         self.next_with(timeout, &mut |b| {
-            out = Some(timing::decoding(|| codec::decode_for(b, &topic)).map(|_| b.to_vec()))
+            out = Some(timing::decoding(|| view::decode_view_for(b, &topic)).map(|_| b.to_vec()))
         })?;
         match out {
             Some(Ok(m)) => Ok(m),
@@ -311,8 +357,19 @@ pub(crate) fn check_termination() -> Result<(), TransportError> {
 }
 
 /// Checks that `msg` belongs on `topic` before it is sent.
-pub(crate) fn check_topic(topic: &Topic, msg: &Message) -> Result<(), TransportError> {
-    codec::check_belongs(msg, topic).map_err(TransportError::WrongTopic)
+pub(crate) fn check_topic(topic: &Topic, msg: &dyn codec::Encode) -> Result<(), TransportError> {
+    codec::check_header_belongs(msg.header(), msg.stream(), topic)
+        .map_err(TransportError::WrongTopic)
+}
+
+/// Checks that `bytes` are a valid message of `topic` before they are sent as they are.
+pub(crate) fn check_encoded(topic: &Topic, bytes: &[u8]) -> Result<(), TransportError> {
+    timing::decoding(|| view::decode_view_for(bytes, topic))
+        .map(|_| ())
+        .map_err(|source| TransportError::Decode {
+            topic: topic.to_string(),
+            source,
+        })
 }
 
 /// Longest single sleep inside a wait, so termination requests are seen promptly.

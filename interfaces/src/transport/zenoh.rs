@@ -35,10 +35,9 @@ use zenoh::sample::Sample;
 
 use super::{
     Backend, PeerState, Publisher, Subscriber, Transport, TransportConfig, TransportError,
-    check_topic, timing, wait_for_message,
+    check_encoded, check_topic, timing, wait_for_message,
 };
 use crate::codec;
-use crate::message::Message;
 use crate::names::{ComponentName, RunId};
 use crate::topic::Topic;
 
@@ -357,20 +356,15 @@ impl Publisher for ZenohPublisher {
     fn topic(&self) -> &Topic {
         &self.topic
     }
-    fn publish(&mut self, msg: &Message) -> Result<(), TransportError> {
+    fn publish_any(&mut self, msg: &dyn codec::Encode) -> Result<(), TransportError> {
         let bytes = timing::encoding(|| {
             check_topic(&self.topic, msg)?;
-            Ok::<_, TransportError>(codec::encode_to_vec_checking(msg, self.values)?)
+            Ok::<_, TransportError>(codec::encode_any_to_vec(msg, self.values)?)
         })?;
         timing::sending(|| self.put(bytes))
     }
     fn publish_encoded(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        timing::decoding(|| codec::decode_for(bytes, &self.topic)).map_err(|source| {
-            TransportError::Decode {
-                topic: self.topic.to_string(),
-                source,
-            }
-        })?;
+        check_encoded(&self.topic, bytes)?;
         timing::sending(|| self.put(bytes.to_vec()))
     }
     fn publish_diagnostics(&mut self, json: &str) -> Result<(), TransportError> {

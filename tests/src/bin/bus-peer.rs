@@ -2,7 +2,9 @@
 //! benchmarks and checking a bus by hand.
 //!
 //! - `bus-peer echo`: receives ocean→ice messages from `--from` and publishes each back, decoded
-//!   and re-encoded under its own name, printing `recv <step> <hash of each field>` per message.
+//!   and re-encoded under its own name, printing `recv <step> <hash of each field>` per message
+//!   (`--view`: read in place as a borrowed view and forwarded from it, without decoding into
+//!   vectors).
 //! - `bus-peer send`: publishes `--count` synthetic ocean messages and exits.
 //! - `bus-peer hold`: declares itself alive, publishes a message every 10 ms until killed.
 //!
@@ -85,6 +87,10 @@ enum Command {
         /// Do not print per-message hashes (benchmarks).
         #[arg(long)]
         quiet: bool,
+        /// Read each message as a borrowed view of the received bytes and publish it from the
+        /// view (no copy into vectors).
+        #[arg(long)]
+        view: bool,
     },
     /// Publish synthetic ocean messages.
     Send {
@@ -125,7 +131,14 @@ fn main() -> Result<()> {
             from,
             count,
             quiet,
-        } => echo(&common, &from, count, quiet),
+            view,
+        } => {
+            if view {
+                echo_views(&common, &from, count, quiet)
+            } else {
+                echo(&common, &from, count, quiet)
+            }
+        }
         Command::Send {
             common,
             count,
@@ -169,6 +182,41 @@ fn main() -> Result<()> {
             bail!("hold: not killed within {:?}", common.timeout())
         }
     }
+}
+
+/// [`echo`] through borrowed views.
+fn echo_views(common: &Common, from: &ComponentName, count: u64, quiet: bool) -> Result<()> {
+    let mut t = common.open()?;
+    let mut sub = t.subscriber(&Topic::new(&common.run, from, Stream::ToIce))?;
+    let mut publisher = t.publisher(&Topic::new(&common.run, &common.name, Stream::ToIce))?;
+    println!("ready");
+    std::io::stdout().flush()?;
+    publisher.wait_for_subscribers(1, common.timeout())?;
+    let mut out = std::io::stdout().lock();
+    for _ in 0..count {
+        let mut done: Result<()> = Ok(());
+        sub.receive_view(common.timeout(), &mut |v| {
+            done = (|| {
+                if !quiet {
+                    let (_, set) = v.body.field_set().context("echo expects field messages")?;
+                    write!(out, "recv {}", v.header.step)?;
+                    for f in &set.fields {
+                        let hash = testkit::data_hash(&f.data.to_vec());
+                        write!(out, " {}={hash:016x}", f.name)?;
+                    }
+                    writeln!(out)?;
+                    out.flush()?;
+                }
+                let mut fwd = v.clone();
+                fwd.header.producer = common.name.clone();
+                publisher.publish_view(&fwd)?;
+                Ok(())
+            })();
+        })?;
+        done?;
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    Ok(())
 }
 
 fn echo(common: &Common, from: &ComponentName, count: u64, quiet: bool) -> Result<()> {
