@@ -55,11 +55,13 @@ pub enum DynError {
     },
     /// Sub-cycling would need more sub-steps than allowed.
     #[error(
-        "time step {dt} s needs more than {max_substeps} sub-steps (the {limit} limit is {max_dt:.3e} s)"
+        "time step {dt} s needs {needed:.0} sub-steps, more than the cap of {max_substeps} (the {limit} limit is {max_dt:.3e} s; raise max_substeps or shorten the step)"
     )]
     TooManySubsteps {
         /// Requested step, s.
         dt: f64,
+        /// Sub-steps the step needs at the limit found (those already run included).
+        needed: f64,
         /// The cap.
         max_substeps: usize,
         /// Binding limit.
@@ -237,9 +239,17 @@ impl Dynamics {
             } else {
                 remaining
             };
-            if rep.substeps >= self.params.max_substeps {
+            // What the rest of the step needs at the present limit, checked before any of it
+            // runs (a cap is not a budget to spend before saying it is too small).
+            let needed = if max_dt < remaining {
+                (remaining / max_dt).ceil()
+            } else {
+                1.0
+            };
+            if rep.substeps as f64 + needed > self.params.max_substeps as f64 {
                 return Err(DynError::TooManySubsteps {
                     dt,
+                    needed: rep.substeps as f64 + needed,
                     max_substeps: self.params.max_substeps,
                     limit: name,
                     max_dt,

@@ -234,6 +234,60 @@ fn step_beyond_the_stability_limit_without_subcycling_names_the_limit() {
     assert_eq!(parts.u, before.u);
 }
 
+/// The sub-step cap is checked against what the step needs before any sub-step runs: a step
+/// that needs more is refused at once, naming the count, the cap and the limit, and nothing
+/// moves (it used to run the cap's worth of sub-steps first).
+#[test]
+fn a_step_needing_more_substeps_than_the_cap_is_refused_before_it_runs() {
+    let params = DynParams {
+        shear_modulus: 1e7,
+        bulk_modulus: 1e7,
+        max_substeps: 50,
+        ..DynParams::default()
+    };
+    let mut parts = lattice(5, 1000.0, 0.3, 0.9, &params);
+    let mut d = Dynamics::new(params.clone(), Domain::open(-1e9, 1e9, -1e9, 1e9)).unwrap();
+    let before = parts.clone();
+    // Elastic limit 3.72 s (as above): 600 s need ceil(600 / 3.72) = 162 sub-steps > 50.
+    let limit = 0.5 * 1100.0 / (2e7f64 / 917.0).sqrt();
+    let expected = (600.0 / limit).ceil();
+    let err = d
+        .step(&mut parts, &Uniform(wind(10.0, 0.0)), 0.0, 600.0)
+        .unwrap_err();
+    match &err {
+        DynError::TooManySubsteps {
+            needed,
+            max_substeps,
+            limit: name,
+            ..
+        } => {
+            assert_eq!(*needed, expected);
+            assert_eq!(*max_substeps, 50);
+            assert_eq!(*name, "elastic wave");
+        }
+        e => panic!("wrong error {e}"),
+    }
+    assert!(err.to_string().contains("162 sub-steps"), "{err}");
+    assert_eq!(parts.x, before.x);
+    assert_eq!(parts.u, before.u);
+    assert_eq!(parts.thickness, before.thickness);
+    // With room above what it needs (the limit moves a little as the particles do), the same
+    // step runs, in about that many sub-steps.
+    let params = DynParams {
+        max_substeps: 2 * expected as usize,
+        ..params
+    };
+    let mut d = Dynamics::new(params, Domain::open(-1e9, 1e9, -1e9, 1e9)).unwrap();
+    let rep = d
+        .step(&mut parts, &Uniform(wind(10.0, 0.0)), 0.0, 600.0)
+        .unwrap();
+    let n = rep.substeps as f64;
+    assert!(
+        n >= expected - 2.0 && n <= expected + 10.0,
+        "{n} vs {expected}"
+    );
+}
+
 /// A forcing that returns NaN wind for one particle: the step stops with the particle and the
 /// field named before anything moves; it does not panic, carry NaN on, or lose the particle.
 #[test]

@@ -88,13 +88,17 @@ pub fn checked_len(msg: &Message) -> Result<usize, EncodeError> {
 
 /// [`checked_len`] with the value scan as `values` says.
 pub fn checked_len_checking(msg: &Message, values: Values) -> Result<usize, EncodeError> {
-    validate_checking(msg, values)?;
+    // Structure, size, then values: the order the transports' writer finds faults in.
+    validate_checking(msg, Values::LeftToReceiver)?;
     let len = encoded_len(msg)?;
     if len > MAX_MESSAGE_BYTES {
         return Err(EncodeError::TooLong {
             len,
             max: MAX_MESSAGE_BYTES,
         });
+    }
+    if values == Values::Checked {
+        validate_checking(msg, Values::Checked)?;
     }
     Ok(len)
 }
@@ -520,29 +524,33 @@ pub(crate) fn first_out_of_range(bytes: &[u8], min: f64, max: f64) -> Option<usi
 }
 
 /// Copies little-endian f64 bytes into `dst` (as long), checking each chunk against
-/// `range` just before it is copied. On a value out of range returns its index; what was
-/// copied before it is left in `dst` (the caller discards the buffer).
+/// `range` just after it is copied — the copy, not the source, so a source another process
+/// can still write (a received shared-memory sample being forwarded) cannot change a value
+/// between its check and its copy. On a value out of range returns its index and value; what
+/// was copied is left in `dst` (the caller discards the buffer).
 fn copy_checked(
     src: &[u8],
     dst: &mut [MaybeUninit<u8>],
     range: Option<(f64, f64)>,
-) -> Result<(), usize> {
-    debug_assert_eq!(src.len(), dst.len());
+) -> Result<(), (usize, f64)> {
+    assert_eq!(src.len(), dst.len(), "copy_checked: lengths differ");
     for (k, (s, d)) in src
         .chunks(CHUNK_VALUES * 8)
         .zip(dst.chunks_mut(CHUNK_VALUES * 8))
         .enumerate()
     {
-        if let Some((min, max)) = range
-            && !all_in_range(s, min, max)
-        {
-            let at = first_out_of_range(s, min, max).unwrap_or(0);
-            return Err(k * CHUNK_VALUES + at);
-        }
-        // SAFETY: `s` and `d` have the same length (chunks of equal slices); distinct
-        // buffers; writing bytes into MaybeUninit<u8> storage is always allowed.
-        unsafe {
+        // SAFETY: `s` and `d` have the same length (chunks of equal-length slices, checked
+        // above); distinct buffers; writing bytes into MaybeUninit<u8> storage is always
+        // allowed, and afterwards all of `d` is initialised, so it can be read as bytes.
+        let copied = unsafe {
             std::ptr::copy_nonoverlapping(s.as_ptr(), d.as_mut_ptr().cast::<u8>(), s.len());
+            std::slice::from_raw_parts(d.as_ptr().cast::<u8>(), d.len())
+        };
+        if let Some((min, max)) = range
+            && !all_in_range(copied, min, max)
+        {
+            let at = first_out_of_range(copied, min, max).unwrap_or(0);
+            return Err((k * CHUNK_VALUES + at, le_value(copied, at)));
         }
     }
     Ok(())
@@ -576,19 +584,25 @@ fn validate_field_set<F: FieldValues>(
     grid.validate()?;
     let (nx, _) = grid.shape();
     let points = grid.len();
+    // The structure of every field first, then the values: every encoder and decoder names
+    // the same fault of a message that has several.
     for (k, f) in fields.iter().enumerate() {
-        let q = quantity_of(dir, fields, k)?;
-        let bytes = f.le_bytes();
-        if bytes.len() / 8 != points {
+        quantity_of(dir, fields, k)?;
+        let n = f.le_bytes().len() / 8;
+        if n != points {
             return Err(ValidationError::FieldLength {
                 name: f.name().to_string(),
-                len: bytes.len() / 8,
+                len: n,
                 expected: points,
             });
         }
-        if values == Values::LeftToReceiver {
-            continue;
-        }
+    }
+    if values == Values::LeftToReceiver {
+        return Ok(());
+    }
+    for (k, f) in fields.iter().enumerate() {
+        let q = quantity_of(dir, fields, k)?;
+        let bytes = f.le_bytes();
         if let Some(index) = first_out_of_range(&bytes, q.min, q.max) {
             let value = le_value(&bytes, index);
             return Err(value_error(f.name(), nx as usize, index, value, q));
@@ -624,9 +638,18 @@ fn quantity_of<F: FieldValues>(
     Ok(q)
 }
 
+mod sealed {
+    /// Only this crate's message types are [`super::Encode`]: the transports trust the byte
+    /// count its writer returns (they mark that much of a buffer initialised).
+    pub trait Sealed {}
+    impl Sealed for crate::message::Message {}
+    impl Sealed for crate::view::MessageView<'_> {}
+}
+
 /// A message the transports can send: an owned [`Message`] or a borrowed
-/// [`crate::view::MessageView`]. The two write the same bytes for the same content.
-pub trait Encode {
+/// [`crate::view::MessageView`]. The two write the same bytes for the same content. Sealed:
+/// implemented for those two only.
+pub trait Encode: sealed::Sealed {
     /// The header.
     fn header(&self) -> &Header;
     /// The stream its body travels on.
@@ -745,16 +768,12 @@ pub(crate) fn write_field_set<F: FieldValues>(
             }
             Values::LeftToReceiver => None,
         };
-        copy_checked(&bytes, &mut w.buf[w.pos..end], range.map(|r| r.1)).map_err(|index| {
-            let q = range.expect("only a checked copy fails").0;
-            EncodeError::Invalid(value_error(
-                f.name(),
-                nx as usize,
-                index,
-                le_value(&bytes, index),
-                q,
-            ))
-        })?;
+        copy_checked(&bytes, &mut w.buf[w.pos..end], range.map(|r| r.1)).map_err(
+            |(index, value)| {
+                let q = range.expect("only a checked copy fails").0;
+                EncodeError::Invalid(value_error(f.name(), nx as usize, index, value, q))
+            },
+        )?;
         w.pos = end;
     }
     Ok(w.pos)
@@ -767,6 +786,68 @@ fn put(w: &mut UninitWriter<'_>, bytes: &[u8]) -> Result<(), bincode::error::Enc
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every build of the range scan this processor can run gives the plain comparison's answer
+    /// on the edge cases: NaN, ±infinity, ±0, the exact bounds, subnormals, one value past a
+    /// bound, at every position of a block and past the vector width.
+    #[test]
+    fn every_scan_build_agrees_with_the_plain_comparison() {
+        let (min, max) = (-2.0, 3.5);
+        let specials = [
+            f64::NAN,
+            -f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.0,
+            -0.0,
+            min,
+            max,
+            f64::from_bits(1),
+            -f64::from_bits(1),
+            f64::MIN_POSITIVE,
+            min - f64::EPSILON * 4.0,
+            max + f64::EPSILON * 4.0,
+            1.0,
+        ];
+        type Scan = fn(&[u8], f64, f64) -> bool;
+        let mut builds: Vec<(&str, Scan)> =
+            vec![("portable", |b, lo, hi| all_in_range_portable(b, lo, hi))];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor has AVX2.
+                builds.push(("avx2", |b, lo, hi| unsafe { all_in_range_avx2(b, lo, hi) }));
+            }
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+                && std::arch::is_x86_feature_detected!("avx512dq")
+            {
+                // SAFETY: the processor has the AVX-512 subsets the build enables.
+                builds.push(("avx512", |b, lo, hi| unsafe {
+                    all_in_range_avx512(b, lo, hi)
+                }));
+            }
+        }
+        for len in [1usize, 7, 8, 9, 16, 33] {
+            for at in 0..len {
+                for &x in &specials {
+                    let values: Vec<f64> =
+                        (0..len).map(|k| if k == at { x } else { 0.5 }).collect();
+                    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+                    let plain = values.iter().all(|&v| v >= min && v <= max);
+                    for (name, scan) in &builds {
+                        assert_eq!(
+                            scan(&bytes, min, max),
+                            plain,
+                            "{name}: {x:e} at {at} of {len}"
+                        );
+                    }
+                    let first = values.iter().position(|&v| !(v >= min && v <= max));
+                    assert_eq!(first_out_of_range(&bytes, min, max), first);
+                }
+            }
+        }
+    }
 
     #[test]
     fn a_grid_id_is_the_hash_of_the_grid_as_encoded() {

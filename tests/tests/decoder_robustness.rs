@@ -232,9 +232,13 @@ fn ocean_set(msg: &mut Message) -> &mut interfaces::FieldSet {
 #[test]
 fn contract_violations_are_named() {
     let base = valid_messages()[0].clone();
-    let check = |m: &Message| match decode(&encode_unchecked(m)) {
-        Err(DecodeError::Invalid(v)) => v,
-        other => panic!("expected a validation error, got {other:?}"),
+    // Each case through both decoders and both encoders (which must refuse it alike).
+    let check = |m: &Message| {
+        assert!(encode(m).is_err());
+        match decode(&encode_unchecked(m)) {
+            Err(DecodeError::Invalid(v)) => v,
+            other => panic!("expected a validation error, got {other:?}"),
+        }
     };
 
     let mut m = base.clone();
@@ -300,6 +304,17 @@ fn contract_violations_are_named() {
         }
     ));
 
+    // Two faults, a value in field 0 and a unit in field 1: every path names the unit (the
+    // structure of all fields is checked before any value).
+    let mut m = base.clone();
+    ocean_set(&mut m).fields[0].data[3] = f64::NAN;
+    ocean_set(&mut m).fields[1].unit = "cm s-1".into();
+    assert!(matches!(check(&m), ValidationError::WrongUnit { .. }));
+    assert!(matches!(
+        codec::encode_any_to_vec(&m, Values::LeftToReceiver),
+        Err(EncodeError::Invalid(ValidationError::WrongUnit { .. }))
+    ));
+
     // Encoding refuses the same message.
     let mut m = base.clone();
     ocean_set(&mut m).fields[0].data[0] = f64::INFINITY;
@@ -308,16 +323,17 @@ fn contract_violations_are_named() {
 
 #[test]
 fn the_checking_writer_names_the_first_bad_value_in_any_chunk() {
-    // 40 × 40 = 1600 values: the writer checks and copies 512 at a time, so indices 0, 511,
-    // 512, 1023 and 1599 sit at the ends of chunks.
-    let g = testkit::cartesian_grid(40, 40);
+    // 100 × 90 = 9000 values: the writer copies and checks 4096 at a time, so indices 0,
+    // 4095, 4096, 8191, 8192 and 8999 sit at the ends of its three chunks.
+    let (nx, n) = (100usize, 9000usize);
+    let g = testkit::cartesian_grid(nx as u32, (n / nx) as u32);
     let base = testkit::ocean_message(&run(), &g, 3, 1, 7);
-    for index in [0usize, 1, 511, 512, 1023, 1024, 1599] {
+    for index in [0usize, 1, 4095, 4096, 4097, 8191, 8192, 8999] {
         for bad in [f64::NAN, f64::INFINITY, -1.0e30] {
             let mut m = base.clone();
             ocean_set(&mut m).fields[1].data[index] = bad;
             // A second bad value later must not be the one named.
-            ocean_set(&mut m).fields[1].data[1599.min(index + 700)] = f64::NAN;
+            ocean_set(&mut m).fields[1].data[(n - 1).min(index + 700)] = f64::NAN;
             ocean_set(&mut m).fields[2].data[0] = f64::NAN;
             let err = encode(&m).unwrap_err();
             match err {
@@ -329,7 +345,7 @@ fn the_checking_writer_names_the_first_bad_value_in_any_chunk() {
                     ..
                 }) => assert_eq!(
                     (name.as_str(), at, i, j),
-                    (base_field_name(&base, 1), index, index % 40, index / 40)
+                    (base_field_name(&base, 1), index, index % nx, index / nx)
                 ),
                 e => panic!("{e:?}"),
             }
@@ -475,9 +491,10 @@ proptest! {
     }
 
     /// Every body kind and direction: the checking writer writes bincode's bytes, and the view
-    /// reads them back (both inside `encode` and `decode`).
+    /// reads them back (both inside `encode` and `decode`); up to 13 860 values per field, so
+    /// fields of one to four of the writer's 4096-value chunks.
     #[test]
-    fn every_direction_round_trips(dir in 0usize..4, nx in 1u32..70, ny in 1u32..30, nfields in 1usize..5, seed in any::<u64>()) {
+    fn every_direction_round_trips(dir in 0usize..4, nx in 1u32..140, ny in 1u32..100, nfields in 1usize..5, seed in any::<u64>()) {
         let dir = [Direction::OceanToIce, Direction::AtmosphereToIce, Direction::IceToOcean, Direction::IceToAtmosphere][dir];
         let g = testkit::cartesian_grid(nx, ny);
         let m = Message::new(&run(), &ComponentName::ice(), 3, 1.0e9, Body::fields(dir, testkit::field_set(dir, &g, nfields, seed)));

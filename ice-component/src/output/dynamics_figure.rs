@@ -102,29 +102,18 @@ where
             .map_err(|e| e.to_string())?;
     }
     // Velocity vectors on every other node: length v_scale km per m/s.
-    let stride = 2;
-    for j in (0..g.ny).step_by(stride) {
-        for i in (0..g.nx).step_by(stride) {
-            let k = j * g.nx + i;
-            let (Some(u), Some(v)) = (snap.gridded.u[k], snap.gridded.v[k]) else {
-                continue;
-            };
-            if !(u.is_finite() && v.is_finite()) {
-                continue;
-            }
-            let (x, y) = g.node(i, j);
-            let (x0, y0) = (km(x), km(y));
-            let (x1, y1) = (x0 + v_scale * u, y0 + v_scale * v);
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(x0, y0), (x1, y1)],
-                    BLACK.stroke_width(1),
-                )))
-                .map_err(|e| e.to_string())?;
-            chart
-                .draw_series(std::iter::once(Circle::new((x1, y1), 1, BLACK.filled())))
-                .map_err(|e| e.to_string())?;
-        }
+    for (x, y, u, v) in arrows(snap) {
+        let (x0, y0) = (km(x), km(y));
+        let (x1, y1) = (x0 + v_scale * u, y0 + v_scale * v);
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(x0, y0), (x1, y1)],
+                BLACK.stroke_width(1),
+            )))
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(std::iter::once(Circle::new((x1, y1), 1, BLACK.filled())))
+            .map_err(|e| e.to_string())?;
     }
     Ok(())
 }
@@ -148,6 +137,33 @@ pub fn write_dynamics_figure(
         scene.grid.dx,
         &frames,
     )
+}
+
+/// Nodes between arrows, in both directions.
+const ARROW_STRIDE: usize = 2;
+
+/// The arrows a panel draws: (x, y, u, v) in m and m/s at every [`ARROW_STRIDE`]-th node of
+/// the output grid where the gridded velocity is finite.
+fn arrows(snap: &Snapshot) -> impl Iterator<Item = (f64, f64, f64, f64)> + '_ {
+    let g = &snap.gridded.grid;
+    (0..g.ny).step_by(ARROW_STRIDE).flat_map(move |j| {
+        (0..g.nx).step_by(ARROW_STRIDE).filter_map(move |i| {
+            let k = j * g.nx + i;
+            let (u, v) = (snap.gridded.u[k]?, snap.gridded.v[k]?);
+            let (x, y) = g.node(i, j);
+            (u.is_finite() && v.is_finite()).then_some((x, y, u, v))
+        })
+    })
+}
+
+/// The longest arrow the panels of `frames` draw, m/s (0 when none is drawn): the figure's
+/// arrow scale and the speed its legend names.
+pub fn longest_arrow(frames: &[&Snapshot]) -> f64 {
+    frames
+        .iter()
+        .flat_map(|s| arrows(s))
+        .map(|(_, _, u, v)| u.hypot(v))
+        .fold(0.0, f64::max)
 }
 
 /// Writes map panels (thickness colour, velocity vectors, land and coast) of `frames` into
@@ -175,7 +191,9 @@ pub fn write_map_panels(
         v.filter(|x| x.is_finite()).fold(0.0, f64::max).max(1e-3)
     };
     let h_max = finite_max(&mut frames.iter().map(|s| s.max_thickness));
-    let v_max = finite_max(&mut frames.iter().map(|s| s.max_speed));
+    // The arrows drawn (gridded velocities of these frames), not the fastest particle of the
+    // run: the legend names the arrow the reader sees.
+    let v_max = longest_arrow(frames).max(1e-3);
     let v_scale = 2.0 * cell_m / 1000.0 / v_max;
     let d = domain;
     let (x0, x1) = plot_range(d.x_min, d.x_max).map_err(&fail)?;
@@ -210,4 +228,61 @@ pub fn write_map_panels(
         root.present().map_err(|e| fail(e.to_string()))?;
     }
     Ok(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sph::interpolate::{Grid2, Gridded};
+
+    fn snapshot(u: Vec<Option<f64>>, v: Vec<Option<f64>>, max_speed: f64) -> Snapshot {
+        let n = u.len();
+        Snapshot {
+            time_s: 0.0,
+            gridded: Gridded {
+                grid: Grid2 {
+                    x0: 0.0,
+                    y0: 0.0,
+                    dx: 1000.0,
+                    dy: 1000.0,
+                    nx: 3,
+                    ny: 3,
+                },
+                mass: vec![0.0; n],
+                conc: vec![0.0; n],
+                thickness: vec![Some(0.2); n],
+                u,
+                v,
+            },
+            particles: 1,
+            mass: 1.0,
+            outflow: 0.0,
+            max_speed,
+            max_thickness: 0.2,
+            yielding: 0,
+            substeps: 0,
+        }
+    }
+
+    /// The legend's "longest arrow" is the longest drawn: the nodes of every other row and
+    /// column of the frames shown, not the fastest particle of the run or a node between
+    /// arrows.
+    #[test]
+    fn the_longest_arrow_is_one_that_is_drawn() {
+        // 3 × 3 grid: arrows at (0,0), (2,0), (0,2), (2,2) = indices 0, 2, 6, 8.
+        let mut u = vec![Some(0.0); 9];
+        let mut v = vec![Some(0.0); 9];
+        u[4] = Some(5.0); // the centre node: not drawn
+        u[2] = Some(0.3);
+        v[2] = Some(0.4); // drawn, 0.5 m/s
+        u[8] = Some(f64::NAN); // not finite: not drawn
+        v[6] = None; // no ice: not drawn
+        u[6] = Some(9.0);
+        let a = snapshot(u, v, 7.0);
+        let b = snapshot(vec![Some(0.1); 9], vec![Some(0.0); 9], 30.0);
+        assert_eq!(longest_arrow(&[&a]), 0.5);
+        assert_eq!(longest_arrow(&[&a, &b]), 0.5);
+        assert_eq!(longest_arrow(&[&b]), 0.1);
+        assert_eq!(longest_arrow(&[]), 0.0);
+    }
 }
