@@ -4,6 +4,10 @@
 //! one-host run over iceoryx2. A process whose certificate another CA signed cannot join, and a
 //! plain-TCP listen off loopback is refused without `--insecure`.
 //!
+//! And zenoh's access control from a `--zenoh-config` file (the recipe of `docs/protocol.md`):
+//! a process holding a valid certificate of the run's own CA, but not named in the ice's ACL,
+//! can neither take a role nor disturb the run.
+//!
 //! Needs root (network namespaces) and `ip` (iproute2) and `openssl`, which CI has.
 
 mod common;
@@ -107,14 +111,7 @@ impl Drop for Hosts {
 fn certificates(dir: &Path, name: &str, ips: &[String]) -> (PathBuf, PathBuf, PathBuf) {
     let p = |f: &str| dir.join(format!("{name}-{f}"));
     let s = |p: &PathBuf| p.to_str().unwrap().to_owned();
-    let (ca_key, ca, key, csr, cert, ext) = (
-        p("ca.key"),
-        p("ca.pem"),
-        p("node.key"),
-        p("node.csr"),
-        p("node.pem"),
-        p("ext"),
-    );
+    let (ca_key, ca) = (p("ca.key"), p("ca.pem"));
     let subj = format!("/CN={name}-ca");
     sh(&[
         "openssl",
@@ -132,7 +129,17 @@ fn certificates(dir: &Path, name: &str, ips: &[String]) -> (PathBuf, PathBuf, Pa
         "-subj",
         &subj,
     ]);
-    let subj = format!("/CN={name}-node");
+    let (cert, key) = sign(dir, &(ca.clone(), ca_key), &format!("{name}-node"), ips);
+    (ca, cert, key)
+}
+
+/// A certificate with common name `cn` for `ips`, signed by the CA `(ca.pem, ca.key)`:
+/// (cert, key).
+fn sign(dir: &Path, ca: &(PathBuf, PathBuf), cn: &str, ips: &[String]) -> (PathBuf, PathBuf) {
+    let p = |f: &str| dir.join(format!("{cn}-{f}"));
+    let s = |p: &PathBuf| p.to_str().unwrap().to_owned();
+    let (key, csr, cert, ext) = (p("key.pem"), p("csr"), p("cert.pem"), p("ext"));
+    let subj = format!("/CN={cn}");
     sh(&[
         "openssl",
         "req",
@@ -162,9 +169,9 @@ fn certificates(dir: &Path, name: &str, ips: &[String]) -> (PathBuf, PathBuf, Pa
         "-in",
         &s(&csr),
         "-CA",
-        &s(&ca),
+        &s(&ca.0),
         "-CAkey",
-        &s(&ca_key),
+        &s(&ca.1),
         "-CAcreateserial",
         "-out",
         &s(&cert),
@@ -173,7 +180,7 @@ fn certificates(dir: &Path, name: &str, ips: &[String]) -> (PathBuf, PathBuf, Pa
         "-extfile",
         &s(&ext),
     ]);
-    (ca, cert, key)
+    (cert, key)
 }
 
 fn tls_args(c: &(PathBuf, PathBuf, PathBuf)) -> Vec<String> {
@@ -332,5 +339,118 @@ fn three_hosts_over_zenoh_with_tls_give_the_bits_of_one_host() {
         );
         assert!(x == y, "{f} differs between one host and three");
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The ACL of `docs/protocol.md`: everything denied but the run's messages between processes
+/// whose certificate names `member`.
+fn acl_config(member: &str) -> String {
+    format!(
+        r#"{{
+  access_control: {{
+    enabled: true,
+    default_permission: "deny",
+    rules: [
+      {{
+        id: "run",
+        messages: ["put", "delete", "declare_subscriber", "query", "reply",
+                   "declare_queryable", "liveliness_token", "liveliness_query",
+                   "declare_liveliness_subscriber"],
+        flows: ["ingress", "egress"],
+        permission: "allow",
+        key_exprs: ["seaice/**"],
+      }},
+    ],
+    subjects: [{{ id: "members", cert_common_names: ["{member}"] }}],
+    policies: [{{ rules: ["run"], subjects: ["members"] }}],
+  }},
+}}
+"#
+    )
+}
+
+#[test]
+fn a_certificate_of_the_run_ca_not_named_in_the_acl_cannot_take_part() {
+    let dir = common::tmp("acl");
+    let scene = common::repo().join("scenes/liaodong-bay.toml");
+    let scene = scene.to_str().unwrap();
+    let lo = vec!["127.0.0.1".to_owned()];
+    let ca = certificates(&dir, "acl", &lo);
+    let ca_pair = (ca.0.clone(), dir.join("acl-ca.key"));
+    let member = sign(&dir, &ca_pair, "member", &lo);
+    let intruder = sign(&dir, &ca_pair, "intruder", &lo);
+    let acl = dir.join("acl.json5");
+    std::fs::write(&acl, acl_config("member")).unwrap();
+    let with =
+        |cert: &(PathBuf, PathBuf)| tls_args(&(ca.0.clone(), cert.0.clone(), cert.1.clone()));
+    let run = seaice_tests::unique_run_id("acl");
+    let out = dir.join("out");
+    let common_args = |timeout: &str| -> Vec<String> {
+        [
+            "--scene",
+            scene,
+            "--steps",
+            "2",
+            "--transport",
+            "zenoh",
+            "--run-id",
+            &run,
+            "--timeout",
+            timeout,
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+
+    let mut a = vec![
+        "ice".to_owned(),
+        "--listen".into(),
+        "tls/127.0.0.1:0".into(),
+        "--zenoh-config".into(),
+        acl.to_str().unwrap().into(),
+        "--out".into(),
+        out.to_str().unwrap().into(),
+    ];
+    a.extend(common_args("60"));
+    a.extend(with(&member));
+    let mut ice = Proc::spawn(SEAICE, &strs(&a)).unwrap();
+    let line = ice.wait_line("listening: tls/", Duration::from_secs(30));
+    let endpoint = line
+        .split_whitespace()
+        .nth(1)
+        .expect("listening: ENDPOINT")
+        .to_owned();
+
+    // The intruder: the run's CA trusts its certificate, so TLS lets it connect; the ACL names
+    // only "member", so it sees nothing of the run (not even the ice's handshake) and nothing it
+    // sends (its liveliness, its handshake, its Abort when it gives up) reaches the ice. Were
+    // the ACL ignored, it would simply be the ocean of the run and succeed.
+    let mut a = vec!["ocean".to_owned(), "--connect".into(), endpoint.clone()];
+    a.extend(common_args("4"));
+    a.extend(with(&intruder));
+    let (status, lines) = Proc::spawn(SEAICE, &strs(&a)).unwrap().wait_exit(WAIT);
+    let text = lines.join("\n");
+    assert!(!status.success(), "the intruder took part:\n{text}");
+    assert!(text.contains("handshake"), "{text}");
+
+    // The members run the case to its end, undisturbed.
+    let peer = |role: &str| {
+        let mut a = vec![role.to_owned(), "--connect".into(), endpoint.clone()];
+        a.extend(common_args("60"));
+        a.extend(with(&member));
+        Proc::spawn(SEAICE, &strs(&a)).unwrap()
+    };
+    let (mut ocean, mut atmosphere) = (peer("ocean"), peer("atmosphere"));
+    let (o, o_lines) = ocean.wait_exit(WAIT);
+    let (at, a_lines) = atmosphere.wait_exit(WAIT);
+    let (i, i_lines) = ice.wait_exit(WAIT);
+    assert!(
+        o.success() && at.success() && i.success(),
+        "ice:\n{}\nocean:\n{}\natmosphere:\n{}",
+        i_lines.join("\n"),
+        o_lines.join("\n"),
+        a_lines.join("\n")
+    );
+    assert!(out.join("budget.json").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
