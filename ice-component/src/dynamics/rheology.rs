@@ -11,6 +11,18 @@
 //! the uniaxial compressive strength equal σ_P. The tension cut-off σ_T = `tensile_ratio` σ_P
 //! (sea ice has little tensile strength). A yielding state is returned radially: p is clamped
 //! into the range, R scaled down to the surface; the elastic memory then holds that state.
+//!
+//! The flow rule this return implies is **not associated**: inside the cap the return keeps the
+//! mean stress, so plastic flow is purely deviatoric (no plastic dilatancy), where an
+//! associated rule would return along the surface's normal and dilate. Which strength a pack
+//! holds therefore depends on its confinement:
+//! - unconfined (uniaxial stress, σ_yy = 0): σ_xx = −σ_P;
+//! - confined across a channel (uniaxial strain, ε̇_yy = 0): the mean stress is pushed to the
+//!   cap, p = −σ_P, and R = σ_P (1 + sin φ)/2 there, so σ_xx = −σ_P (3 + sin φ)/2 —
+//!   1.75 σ_P at φ = 30° — and σ_yy = −σ_P (1 − sin φ)/2.
+//!
+//! Both are unit-tested below. (PHYSICS.md names an associated flow rule; this is the rule
+//! implemented, and docs/dynamics.md says so.)
 
 use super::params::DynParams;
 
@@ -103,6 +115,74 @@ impl<'a> Vep<'a> {
             elastic: total,
             total,
             yielded: true,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(phi_deg: f64) -> DynParams {
+        DynParams {
+            friction_angle_deg: phi_deg,
+            ..DynParams::default()
+        }
+    }
+
+    /// Unconfined (uniaxial-stress) compression yields at σ_P: the state (−σ_P, 0, 0) is on the
+    /// surface, a part in 10⁹ less is inside it and a part in 10⁹ more is returned to it.
+    #[test]
+    fn the_uniaxial_compressive_strength_is_sigma_p() {
+        for phi in [20.0, 30.0, 45.0] {
+            let p = params(phi);
+            let vep = Vep::new(&p);
+            let s = p.strength_pa(1.0);
+            let inside = vep.update([-s * (1.0 - 1e-9), 0.0, 0.0], [0.0; 4], 1.0, 1.0);
+            assert!(!inside.yielded, "φ = {phi}");
+            let beyond = vep.update([-s * (1.0 + 1e-9), 0.0, 0.0], [0.0; 4], 1.0, 1.0);
+            assert!(beyond.yielded, "φ = {phi}");
+            assert!((beyond.total[0] / -s - 1.0).abs() < 1e-8, "φ = {phi}");
+        }
+    }
+
+    /// A pack confined across a channel (uniaxial strain: ε̇_xx < 0, ε̇_yy = 0) is pushed down
+    /// the mean stress until the cap p = −σ_P and held at the Mohr-Coulomb radius there,
+    /// R = σ_P sin φ + c cos φ = σ_P (1 + sin φ)/2: it holds σ_xx = −σ_P (3 + sin φ)/2
+    /// (1.75 σ_P at φ = 30°) along the channel and σ_yy = −σ_P (1 − sin φ)/2 across it. The
+    /// return keeps the mean stress (no plastic dilatancy) until the cap, so the corner is
+    /// where a confined state ends. Checked to 1e-12 after 20 000 steps of 10 s at
+    /// ε̇_xx = −1e-5 s⁻¹: the mean stress falls by about 12.5 Pa a step (K_b ε̇ dt, and the
+    /// viscous part the memory takes up at yield), so it reaches the cap, −σ_P = −27.5 kPa at
+    /// N = 1, within about 2 200 steps.
+    #[test]
+    fn a_confined_pack_holds_the_strength_of_the_cap_corner() {
+        for phi in [20.0, 30.0, 45.0] {
+            let p = params(phi);
+            let vep = Vep::new(&p);
+            let s = p.strength_pa(1.0);
+            let sin = phi.to_radians().sin();
+            let mut e = [0.0; 3];
+            let mut last = None;
+            for _ in 0..20_000 {
+                let u = vep.update(e, [-1e-5, 0.0, 0.0, 0.0], 1.0, 10.0);
+                e = u.elastic;
+                last = Some(u);
+            }
+            let u = last.unwrap();
+            assert!(u.yielded);
+            let (sxx, syy) = (-s * (3.0 + sin) / 2.0, -s * (1.0 - sin) / 2.0);
+            assert!(
+                (u.total[0] / sxx - 1.0).abs() < 1e-12,
+                "φ = {phi}: {:?}",
+                u.total
+            );
+            assert!(
+                (u.total[1] / syy - 1.0).abs() < 1e-12,
+                "φ = {phi}: {:?}",
+                u.total
+            );
+            assert!(u.total[2].abs() < 1e-9 * s);
         }
     }
 }
