@@ -264,3 +264,79 @@ fn the_tide_has_one_phase_convention_at_absolute_time() {
     .unwrap_err();
     assert!(e.contains("forcing.tide_reference_utc = \"noon\""), "{e}");
 }
+
+/// Snapshots are streamed (issue 13 item 5): a run hands each snapshot on as it is made and
+/// keeps only the first and the last; spooled to a file and written from there one at a time,
+/// they give the same NetCDF bytes as the run that kept them all.
+#[test]
+fn streamed_snapshots_give_the_bytes_of_the_kept_ones_and_memory_holds_two() {
+    use ice_component::driver::dynamics::{run_dynamics_streaming, run_dynamics_until};
+    use ice_component::output::dynamics_netcdf::{
+        write_dynamics_netcdf, write_dynamics_netcdf_streamed,
+    };
+    use ice_component::output::spool::SnapshotSpool;
+    let text = scene_text()
+        .replace("duration_h = 24", "duration_h = 6")
+        .replace("output_interval_s = 10800", "output_interval_s = 1800");
+    let scene = parse(&text).unwrap();
+    let dir = std::env::temp_dir().join(unique_run_id("spool"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let all = run_dynamics_until(&scene, &scene.forcing, &|| false).unwrap();
+    assert_eq!(
+        all.snapshots.len(),
+        13,
+        "every 30 min for 6 h, and the start"
+    );
+    assert_eq!(all.snapshot_count, all.snapshots.len());
+    let kept = dir.join("kept.nc");
+    write_dynamics_netcdf(&kept, &scene, &all).unwrap();
+
+    let spool_path = dir.join("snapshots.spool");
+    let mut spool = SnapshotSpool::create(&spool_path).unwrap();
+    let mut seen = 0;
+    let streamed = run_dynamics_streaming(&scene, &scene.forcing, &|| false, &mut |s| {
+        seen += 1;
+        spool.push(s)
+    })
+    .unwrap();
+    assert_eq!(seen, all.snapshots.len());
+    assert_eq!(streamed.snapshot_count, all.snapshots.len());
+    assert_eq!(
+        streamed.snapshots.len(),
+        2,
+        "only the first and the last are kept"
+    );
+    assert_eq!(streamed.snapshots[0].gridded, all.snapshots[0].gridded);
+    assert_eq!(
+        streamed.snapshots[1].gridded,
+        all.snapshots.last().unwrap().gridded
+    );
+    let count = spool.len();
+    let mut reader = spool.into_reader().unwrap();
+    let out = dir.join("streamed.nc");
+    write_dynamics_netcdf_streamed(&out, &scene, count, &mut reader).unwrap();
+    drop(reader);
+    assert!(!spool_path.exists(), "the spool is removed once read");
+    assert!(
+        std::fs::read(&out).unwrap() == std::fs::read(&kept).unwrap(),
+        "the streamed NetCDF differs from the kept one"
+    );
+    // A sink that fails stops the run, naming why, with what it made before.
+    let mut n = 0;
+    let r = run_dynamics_streaming(&scene, &scene.forcing, &|| false, &mut |_| {
+        n += 1;
+        if n == 3 {
+            Err("disk full".into())
+        } else {
+            Ok(())
+        }
+    })
+    .unwrap();
+    let why = r.stopped.expect("the run stopped").to_string();
+    assert!(
+        why.contains("disk full") && why.contains("snapshot"),
+        "{why}"
+    );
+    assert_eq!(r.snapshot_count, 2);
+    let _ = std::fs::remove_dir_all(&dir);
+}

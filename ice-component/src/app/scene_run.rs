@@ -9,8 +9,9 @@ use anyhow::{Context, Result, bail};
 
 use super::outdir::{Manifest, RunOutput};
 use crate::driver::column::run_column_until;
-use crate::driver::dynamics::run_dynamics_until;
+use crate::driver::dynamics::run_dynamics_streaming;
 use crate::dynamics::timestep::limits;
+use crate::output::spool::SnapshotSpool;
 
 use crate::output::csv::write_column_csv;
 use crate::scene::column::{ColumnForcingSeries, load_column_scene};
@@ -307,7 +308,13 @@ fn run_dynamics_scene(path: &Path, choice: &OutChoice) -> Result<()> {
     eprintln!("seaice run: {} — SPH dynamics only", scene.name);
     describe_dynamics(&scene);
     let t0 = Instant::now();
-    let run = run_dynamics_until(&scene, &scene.forcing, &interrupted)?;
+    // Each snapshot goes to a spool file in the staging folder as it is made (memory holds the
+    // first and the last, for the figure) and from there into the NetCDF file, one at a time.
+    let mut spool = match SnapshotSpool::create(&out.staged("snapshots.spool")) {
+        Ok(s) => s,
+        Err(e) => return Err(mark_failed(out, scene.start_s, anyhow::Error::msg(e))),
+    };
+    let run = run_dynamics_streaming(&scene, &scene.forcing, &interrupted, &mut |s| spool.push(s))?;
     let last = &run.snapshots[run.snapshots.len() - 1];
     println!(
         "dynamics: {} steps ({} sub-steps) in {:.2} s; {} → {} particles; mass {:.6e} kg → {:.6e} kg + {:.6e} kg outflow; max thickness {:.3} m, max speed {:.3} m/s; {} coast contacts",
@@ -325,7 +332,12 @@ fn run_dynamics_scene(path: &Path, choice: &OutChoice) -> Result<()> {
     );
     let write = |out: &RunOutput| -> Result<Vec<PathBuf>> {
         let nc = out.staged("dynamics.nc");
-        crate::output::dynamics_netcdf::write_dynamics_netcdf(&nc, &scene, &run)?;
+        let count = spool.len();
+        let mut snaps = spool.into_reader().map_err(anyhow::Error::msg)?;
+        crate::output::dynamics_netcdf::write_dynamics_netcdf_streamed(
+            &nc, &scene, count, &mut snaps,
+        )?;
+        drop(snaps);
         let png =
             crate::output::dynamics_figure::write_dynamics_figure(out.staging(), &scene, &run)?;
         Ok(vec![nc, png])

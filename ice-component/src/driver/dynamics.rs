@@ -41,8 +41,12 @@ pub struct Snapshot {
 /// A finished run.
 #[derive(Debug)]
 pub struct DynRun {
-    /// Snapshots, the first at the start.
+    /// Snapshots, the first at the start: all of them from [`run_dynamics_until`]; from
+    /// [`run_dynamics_streaming`], which hands each to its sink as it is made, only the first
+    /// and the last (one if they are the same), so memory does not grow with the run.
     pub snapshots: Vec<Snapshot>,
+    /// How many snapshots the run made (handed to the sink, or in `snapshots`).
+    pub snapshot_count: usize,
     /// Particles at the end.
     pub particles: Particles,
     /// Initial mass, kg.
@@ -74,6 +78,14 @@ pub enum DynRunError {
     Interrupted {
         /// UTC time reached.
         time: String,
+    },
+    /// The snapshot sink refused a snapshot (e.g. its file could not be written).
+    #[error("at {time}: the snapshot could not be kept: {message}")]
+    Output {
+        /// UTC time of the snapshot.
+        time: String,
+        /// What failed.
+        message: String,
     },
     /// Mass not conserved (or its residual is not a number).
     #[error(
@@ -136,11 +148,30 @@ pub fn run_dynamics_with(
 
 /// Runs the scene until its end, a failing step or `stop()` returning true (checked before
 /// every step). A run that stops early returns `Ok` with the snapshots completed so far and
-/// the reason in [`DynRun::stopped`]; `Err` only when the dynamics cannot start.
+/// the reason in [`DynRun::stopped`]; `Err` only when the dynamics cannot start. Every snapshot
+/// stays in memory ([`run_dynamics_streaming`] hands them on instead).
 pub fn run_dynamics_until(
     scene: &DynScene,
     forcing: &dyn DynForcing,
     stop: &dyn Fn() -> bool,
+) -> Result<DynRun, DynRunError> {
+    let mut all = Vec::new();
+    let mut run = run_dynamics_streaming(scene, forcing, stop, &mut |s| {
+        all.push(s.clone());
+        Ok(())
+    })?;
+    run.snapshots = all;
+    Ok(run)
+}
+
+/// [`run_dynamics_until`], handing each snapshot to `sink` as it is made and keeping only the
+/// first and the last in [`DynRun::snapshots`] (for the figure). A sink error stops the run
+/// with [`DynRunError::Output`] in [`DynRun::stopped`].
+pub fn run_dynamics_streaming(
+    scene: &DynScene,
+    forcing: &dyn DynForcing,
+    stop: &dyn Fn() -> bool,
+    sink: &mut dyn FnMut(&Snapshot) -> Result<(), String>,
 ) -> Result<DynRun, DynRunError> {
     let mut d = Dynamics::new(scene.params.clone(), scene.domain.clone()).map_err(|source| {
         DynRunError::Step {
@@ -152,10 +183,24 @@ pub fn run_dynamics_until(
     let m0 = p.total_mass();
     let steps = (scene.duration_s / scene.dt_s).round() as usize;
     let per_snapshot = (scene.output_interval_s / scene.dt_s).round() as usize;
-    let mut snapshots = vec![snapshot(scene, &d, &p, scene.start_s, 0.0, 0, 0)];
+    let mut kept = Kept::default();
+    let first = snapshot(scene, &d, &p, scene.start_s, 0.0, 0, 0);
+    sink(&first).map_err(|message| DynRunError::Output {
+        time: format_utc(scene.start_s),
+        message,
+    })?;
+    kept.push(first);
     let (mut outflow, mut substeps, mut since, mut contacts) = (0.0, 0, 0, 0);
     let mut stopped = None;
     let mut done = 0;
+    let mut keep = |kept: &mut Kept, s: Snapshot| -> Result<(), DynRunError> {
+        sink(&s).map_err(|message| DynRunError::Output {
+            time: format_utc(s.time_s),
+            message,
+        })?;
+        kept.push(s);
+        Ok(())
+    };
     for s in 0..steps {
         let t = scene.start_s + s as f64 * scene.dt_s;
         let time = || format_utc(t);
@@ -186,22 +231,30 @@ pub fn run_dynamics_until(
             });
             break;
         }
+        done = s + 1;
         if (s + 1) % per_snapshot == 0 || s + 1 == steps {
             let t_end = scene.start_s + (s + 1) as f64 * scene.dt_s;
-            snapshots.push(snapshot(scene, &d, &p, t_end, outflow, rep.yielding, since));
+            let snap = snapshot(scene, &d, &p, t_end, outflow, rep.yielding, since);
             since = 0;
+            if let Err(e) = keep(&mut kept, snap) {
+                stopped = Some(e);
+                break;
+            }
         }
-        done = s + 1;
     }
     if matches!(stopped, Some(DynRunError::Interrupted { .. })) && done % per_snapshot != 0 {
         // Interrupted between steps: the state is that of the last good step; close the
         // interval there (a failed step may have left the state half-updated, so no snapshot
         // follows one).
         let t_end = scene.start_s + done as f64 * scene.dt_s;
-        snapshots.push(snapshot(scene, &d, &p, t_end, outflow, 0, since));
+        let snap = snapshot(scene, &d, &p, t_end, outflow, 0, since);
+        if let Err(e) = keep(&mut kept, snap) {
+            stopped = Some(e);
+        }
     }
     Ok(DynRun {
-        snapshots,
+        snapshot_count: kept.count,
+        snapshots: kept.into_vec(),
         particles: p,
         initial_mass: m0,
         steps: done,
@@ -209,4 +262,26 @@ pub fn run_dynamics_until(
         coast_contacts: contacts,
         stopped,
     })
+}
+
+/// The first and the last snapshot handed on, and how many there were.
+#[derive(Default)]
+struct Kept {
+    first: Option<Snapshot>,
+    last: Option<Snapshot>,
+    count: usize,
+}
+
+impl Kept {
+    fn push(&mut self, s: Snapshot) {
+        self.count += 1;
+        if self.first.is_none() {
+            self.first = Some(s);
+        } else {
+            self.last = Some(s);
+        }
+    }
+    fn into_vec(self) -> Vec<Snapshot> {
+        self.first.into_iter().chain(self.last).collect()
+    }
 }

@@ -7,22 +7,34 @@ use std::path::Path;
 
 use netcdf3::{DataSet, FileWriter, Version};
 
-use super::netcdf::{FILL, NetcdfError};
-use crate::driver::dynamics::DynRun;
+use super::netcdf::{FILL, FileStream, NetcdfError};
+use crate::driver::dynamics::{DynRun, Snapshot};
 use crate::scene::dynamics::DynScene;
 
-/// Writes the snapshots of `run` to `path`.
+/// Writes the snapshots of `run` (all of them: [`crate::driver::dynamics::run_dynamics_until`])
+/// to `path`.
 pub fn write_dynamics_netcdf(
     path: &Path,
     scene: &DynScene,
     run: &DynRun,
 ) -> Result<(), NetcdfError> {
+    let mut snaps = run.snapshots.iter().map(|s| Ok(s.clone()));
+    write_dynamics_netcdf_streamed(path, scene, run.snapshots.len(), &mut snaps)
+}
+
+/// Writes `count` snapshots, taken one at a time from `snaps`, to `path`: time is the record
+/// (unlimited) dimension, so each snapshot is written as it is read and memory holds one.
+pub fn write_dynamics_netcdf_streamed(
+    path: &Path,
+    scene: &DynScene,
+    count: usize,
+    snaps: &mut dyn Iterator<Item = Result<Snapshot, NetcdfError>>,
+) -> Result<(), NetcdfError> {
     let err = NetcdfError::at(path);
     let g = scene.grid;
-    let nt = run.snapshots.len();
     let mut ds = DataSet::new();
     let def = |r: Result<(), netcdf3::error::InvalidDataSet>| r.map_err(|e| err("definition")(&e));
-    def(ds.add_fixed_dim("time", nt))?;
+    def(ds.set_unlimited_dim("time", count))?;
     def(ds.add_fixed_dim("y", g.ny))?;
     def(ds.add_fixed_dim("x", g.nx))?;
     use super::coupled::var;
@@ -177,18 +189,12 @@ pub fn write_dynamics_netcdf(
     ] {
         def(ds.add_global_attr_string(k, v))?;
     }
-    let (mut w, mem) = super::netcdf::MemFile::writer(path);
+    let (mut w, stream) = FileStream::writer(path)?;
     w.set_def(&ds, Version::Classic, 0)
         .map_err(|e| err("header")(&e))?;
     let put = |w: &mut FileWriter, name: &str, data: &[f64]| {
         w.write_var_f64(name, data).map_err(|e| err("data")(&e))
     };
-    let snaps = &run.snapshots;
-    put(
-        &mut w,
-        "time",
-        &snaps.iter().map(|s| s.time_s).collect::<Vec<_>>(),
-    )?;
     let xs: Vec<f64> = (0..g.nx).map(|i| g.node(i, 0).0).collect();
     let ys: Vec<f64> = (0..g.ny).map(|j| g.node(0, j).1).collect();
     put(&mut w, "x", &xs)?;
@@ -216,35 +222,35 @@ pub fn write_dynamics_netcdf(
         .collect();
     put(&mut w, "land", &land)?;
     let opt = |v: &[Option<f64>]| v.iter().map(|x| x.unwrap_or(FILL)).collect::<Vec<_>>();
-    let thick: Vec<f64> = snaps
-        .iter()
-        .flat_map(|s| opt(&s.gridded.thickness))
-        .collect();
-    put(&mut w, "sea_ice_thickness", &thick)?;
-    let conc: Vec<f64> = snaps.iter().flat_map(|s| s.gridded.conc.clone()).collect();
-    put(&mut w, "sea_ice_area_fraction", &conc)?;
-    let mass: Vec<f64> = snaps.iter().flat_map(|s| s.gridded.mass.clone()).collect();
-    put(&mut w, "sea_ice_amount", &mass)?;
-    let u: Vec<f64> = snaps.iter().flat_map(|s| opt(&s.gridded.u)).collect();
-    put(&mut w, "sea_ice_x_velocity", &u)?;
-    let v: Vec<f64> = snaps.iter().flat_map(|s| opt(&s.gridded.v)).collect();
-    put(&mut w, "sea_ice_y_velocity", &v)?;
-    put(
-        &mut w,
-        "ice_mass",
-        &snaps.iter().map(|s| s.mass).collect::<Vec<_>>(),
-    )?;
-    put(
-        &mut w,
-        "outflow_mass",
-        &snaps.iter().map(|s| s.outflow).collect::<Vec<_>>(),
-    )?;
-    put(
-        &mut w,
-        "particles",
-        &snaps.iter().map(|s| s.particles as f64).collect::<Vec<_>>(),
-    )?;
+    let short = |message: String| NetcdfError {
+        path: path.display().to_string(),
+        what: "data",
+        message,
+    };
+    let mut written = 0;
+    for k in 0..count {
+        let s = snaps
+            .next()
+            .unwrap_or_else(|| Err(short(format!("{count} snapshots announced, {k} given"))))?;
+        let mut rec = |name: &str, data: &[f64]| {
+            w.write_record_f64(name, k, data)
+                .map_err(|e| err("data")(&e))
+        };
+        rec("time", &[s.time_s])?;
+        rec("sea_ice_thickness", &opt(&s.gridded.thickness))?;
+        rec("sea_ice_area_fraction", &s.gridded.conc)?;
+        rec("sea_ice_amount", &s.gridded.mass)?;
+        rec("sea_ice_x_velocity", &opt(&s.gridded.u))?;
+        rec("sea_ice_y_velocity", &opt(&s.gridded.v))?;
+        rec("ice_mass", &[s.mass])?;
+        rec("outflow_mass", &[s.outflow])?;
+        rec("particles", &[s.particles as f64])?;
+        written += 1;
+    }
+    if snaps.next().is_some() {
+        return Err(short(format!("more than the {count} snapshots announced")));
+    }
+    debug_assert_eq!(written, count);
     w.close().map_err(|e| err("close")(&e))?;
-    mem.save(path)?;
-    Ok(())
+    stream.finish()
 }

@@ -6,4 +6,5 @@ pub mod dynamics_figure;
 pub mod dynamics_netcdf;
 pub mod figures;
 pub mod netcdf;
+pub mod spool;
 pub mod stream_netcdf;

@@ -3,7 +3,7 @@
 //! Interval quantities (fluxes, growth, residual) are means or sums over the interval ending at
 //! each time; the initial record has none, and holds the fill value [`FILL`] there.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use netcdf3::{DataSet, FileWriter, Version};
 
@@ -85,6 +85,71 @@ impl MemFile {
             what: "write",
             message: e.to_string(),
         })
+    }
+}
+
+/// A buffered file for the NetCDF writer, for outputs too large to assemble in memory: the
+/// writer seeks and writes value by value, which the buffer turns into large writes; its
+/// errors, and the final flush's, are kept and reported by [`FileStream::finish`] (a plain
+/// `BufWriter` would drop the last one on the floor).
+#[derive(Clone, Debug)]
+pub struct FileStream(
+    std::rc::Rc<std::cell::RefCell<std::io::BufWriter<std::fs::File>>>,
+    PathBuf,
+);
+
+impl std::io::Write for FileStream {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.borrow_mut().flush()
+    }
+}
+
+impl std::io::Seek for FileStream {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.0.borrow_mut().seek(pos)
+    }
+}
+
+impl FileStream {
+    /// A writer of a new file at `path`, and the stream to finish it with.
+    pub fn writer(path: &Path) -> Result<(netcdf3::FileWriter<'static>, FileStream), NetcdfError> {
+        let file = std::fs::File::create(path).map_err(|e| NetcdfError {
+            path: path.display().to_string(),
+            what: "create",
+            message: e.to_string(),
+        })?;
+        let stream = FileStream(
+            std::rc::Rc::new(std::cell::RefCell::new(std::io::BufWriter::with_capacity(
+                1 << 20,
+                file,
+            ))),
+            path.to_path_buf(),
+        );
+        let w = netcdf3::FileWriter::open_seek_write(
+            &path.display().to_string(),
+            Box::new(stream.clone()),
+        );
+        // open_seek_write cannot fail (it only stores the stream).
+        Ok((
+            w.unwrap_or_else(|_| unreachable!("open_seek_write only stores the stream")),
+            stream,
+        ))
+    }
+
+    /// Flushes what is buffered and syncs the file, reporting any failure.
+    pub fn finish(self) -> Result<(), NetcdfError> {
+        use std::io::Write;
+        let fail = |e: std::io::Error| NetcdfError {
+            path: self.1.display().to_string(),
+            what: "write",
+            message: e.to_string(),
+        };
+        let mut b = self.0.borrow_mut();
+        b.flush().map_err(fail)?;
+        b.get_ref().sync_all().map_err(fail)
     }
 }
 
