@@ -342,31 +342,24 @@ fn three_hosts_over_zenoh_with_tls_give_the_bits_of_one_host() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The ACL of `docs/protocol.md`: everything denied but the run's messages between processes
-/// whose certificate names `member`.
-fn acl_config(member: &str) -> String {
-    format!(
-        r#"{{
-  access_control: {{
-    enabled: true,
-    default_permission: "deny",
-    rules: [
-      {{
-        id: "run",
-        messages: ["put", "delete", "declare_subscriber", "query", "reply",
-                   "declare_queryable", "liveliness_token", "liveliness_query",
-                   "declare_liveliness_subscriber"],
-        flows: ["ingress", "egress"],
-        permission: "allow",
-        key_exprs: ["seaice/**"],
-      }},
-    ],
-    subjects: [{{ id: "members", cert_common_names: ["{member}"] }}],
-    policies: [{{ rules: ["run"], subjects: ["members"] }}],
-  }},
-}}
-"#
-    )
+/// The ACL file of `docs/protocol.md` (its `json5` block in section 10), as a user copies it:
+/// everything denied but the run's messages between processes whose certificate names `member`.
+fn acl_config() -> String {
+    let doc = std::fs::read_to_string(common::repo().join("docs/protocol.md")).unwrap();
+    let security = &doc[doc
+        .find("## 10. Security")
+        .expect("protocol.md has section 10")..];
+    let start = security
+        .find("```json5\n")
+        .expect("section 10 shows the ACL file")
+        + 9;
+    let end = start + security[start..].find("```").expect("the block ends");
+    let block = &security[start..end];
+    assert!(
+        block.contains("access_control") && block.contains("\"member\""),
+        "{block}"
+    );
+    block.to_owned()
 }
 
 #[test]
@@ -380,7 +373,7 @@ fn a_certificate_of_the_run_ca_not_named_in_the_acl_cannot_take_part() {
     let member = sign(&dir, &ca_pair, "member", &lo);
     let intruder = sign(&dir, &ca_pair, "intruder", &lo);
     let acl = dir.join("acl.json5");
-    std::fs::write(&acl, acl_config("member")).unwrap();
+    std::fs::write(&acl, acl_config()).unwrap();
     let with =
         |cert: &(PathBuf, PathBuf)| tls_args(&(ca.0.clone(), cert.0.clone(), cert.1.clone()));
     let run = seaice_tests::unique_run_id("acl");
