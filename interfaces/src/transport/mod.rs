@@ -261,17 +261,7 @@ pub trait Subscriber {
         self.next_with(timeout, &mut |b| {
             out = Some(timing::decoding(|| codec::decode_for(b, &topic)))
         })?;
-        match out {
-            Some(Ok(m)) => Ok(m),
-            Some(Err(source)) => Err(TransportError::Decode {
-                topic: self.topic().to_string(),
-                source,
-            }),
-            None => Err(TransportError::backend(
-                "transport",
-                "receive produced no message",
-            )),
-        }
+        taken(&topic, out)
     }
 
     /// Receives the next message as a [`MessageView`] of the received bytes (for iceoryx2:
@@ -292,17 +282,7 @@ pub trait Subscriber {
                 }),
             )
         })?;
-        match out {
-            Some(Ok(())) => Ok(()),
-            Some(Err(source)) => Err(TransportError::Decode {
-                topic: self.topic().to_string(),
-                source,
-            }),
-            None => Err(TransportError::backend(
-                "transport",
-                "receive produced no message",
-            )),
-        }
+        taken(&topic, out)
     }
 
     /// Receives the next message as bytes, checked to be a valid message of this stream.
@@ -312,17 +292,7 @@ pub trait Subscriber {
         self.next_with(timeout, &mut |b| {
             out = Some(timing::decoding(|| view::decode_view_for(b, &topic)).map(|_| b.to_vec()))
         })?;
-        match out {
-            Some(Ok(m)) => Ok(m),
-            Some(Err(source)) => Err(TransportError::Decode {
-                topic: self.topic().to_string(),
-                source,
-            }),
-            None => Err(TransportError::backend(
-                "transport",
-                "receive produced no message",
-            )),
-        }
+        taken(&topic, out)
     }
 }
 
@@ -364,12 +334,26 @@ pub(crate) fn check_topic(topic: &Topic, msg: &dyn codec::Encode) -> Result<(), 
 
 /// Checks that `bytes` are a valid message of `topic` before they are sent as they are.
 pub(crate) fn check_encoded(topic: &Topic, bytes: &[u8]) -> Result<(), TransportError> {
-    timing::decoding(|| view::decode_view_for(bytes, topic))
-        .map(|_| ())
-        .map_err(|source| TransportError::Decode {
+    taken(
+        topic,
+        Some(timing::decoding(|| view::decode_view_for(bytes, topic)).map(|_| ())),
+    )
+}
+
+/// What a receive's decoding of the message handed over gave: the value, its decoding error
+/// named with the topic, or a backend error if no message was handed over.
+fn taken<T>(topic: &Topic, out: Option<Result<T, DecodeError>>) -> Result<T, TransportError> {
+    match out {
+        Some(Ok(m)) => Ok(m),
+        Some(Err(source)) => Err(TransportError::Decode {
             topic: topic.to_string(),
             source,
-        })
+        }),
+        None => Err(TransportError::backend(
+            "transport",
+            "receive produced no message",
+        )),
+    }
 }
 
 /// Longest single sleep inside a wait, so termination requests are seen promptly.

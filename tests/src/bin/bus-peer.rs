@@ -184,14 +184,27 @@ fn main() -> Result<()> {
     }
 }
 
-/// [`echo`] through borrowed views.
-fn echo_views(common: &Common, from: &ComponentName, count: u64, quiet: bool) -> Result<()> {
+type EchoEnds = (
+    Box<dyn transport::Transport>,
+    Box<dyn interfaces::Subscriber>,
+    Box<dyn interfaces::Publisher>,
+);
+
+/// The ends of an echo: the transport (kept open while echoing), a subscriber to `from`'s
+/// to-ice topic and a publisher on this peer's own, with its subscriber there; prints `ready`.
+fn echo_ends(common: &Common, from: &ComponentName) -> Result<EchoEnds> {
     let mut t = common.open()?;
-    let mut sub = t.subscriber(&Topic::new(&common.run, from, Stream::ToIce))?;
+    let sub = t.subscriber(&Topic::new(&common.run, from, Stream::ToIce))?;
     let mut publisher = t.publisher(&Topic::new(&common.run, &common.name, Stream::ToIce))?;
     println!("ready");
     std::io::stdout().flush()?;
     publisher.wait_for_subscribers(1, common.timeout())?;
+    Ok((t, sub, publisher))
+}
+
+/// [`echo`] through borrowed views.
+fn echo_views(common: &Common, from: &ComponentName, count: u64, quiet: bool) -> Result<()> {
+    let (_t, mut sub, mut publisher) = echo_ends(common, from)?;
     let mut out = std::io::stdout().lock();
     for _ in 0..count {
         let mut done: Result<()> = Ok(());
@@ -220,12 +233,7 @@ fn echo_views(common: &Common, from: &ComponentName, count: u64, quiet: bool) ->
 }
 
 fn echo(common: &Common, from: &ComponentName, count: u64, quiet: bool) -> Result<()> {
-    let mut t = common.open()?;
-    let mut sub = t.subscriber(&Topic::new(&common.run, from, Stream::ToIce))?;
-    let mut publisher = t.publisher(&Topic::new(&common.run, &common.name, Stream::ToIce))?;
-    println!("ready");
-    std::io::stdout().flush()?;
-    publisher.wait_for_subscribers(1, common.timeout())?;
+    let (_t, mut sub, mut publisher) = echo_ends(common, from)?;
     let mut out = std::io::stdout().lock();
     for _ in 0..count {
         let mut msg = sub.receive(common.timeout())?;
