@@ -487,17 +487,21 @@ impl Dynamics {
             &mut self.acc_scratch,
         );
         if !self.land_gradient.is_empty() {
-            let (land, sm, dens) = (&self.land_gradient, &self.s_over_m2, &p.dens);
+            let (fraction, gradient) = (&self.land_fraction, &self.land_gradient);
+            let (sm, dens) = (&self.s_over_m2, &p.dens);
             self.acc
                 .par_iter_mut()
                 .with_min_len(1024)
                 .enumerate()
                 .for_each(|(k, a)| {
-                    let w = wall::acceleration_term(dens[k], sm[k], land[k]);
-                    a[0] += w[0];
-                    a[1] += w[1];
+                    *a = wall::with_land(*a, dens[k], sm[k], fraction[k], gradient[k]);
                 });
         }
+    }
+
+    /// The internal accelerations (m/s²) the last [`Dynamics::force`] left, one per particle.
+    pub fn internal_accelerations(&self) -> &[[f64; 2]] {
+        &self.acc
     }
 
     /// Stage 7: velocities (external forces, implicit drag and Coriolis), positions, coasts and

@@ -50,13 +50,13 @@ fn the_reference_matches_the_closed_form_where_the_pack_ridges() {
 /// The matrix of winds, sudden and ramped, each run 2 days at full wind (the slowest, 5 m/s,
 /// arrives and settles within the first day: its settled speed is checked over the last 12 h).
 ///
-/// Asserted at issue 13's bar: mass to round-off, pack length within 10 %, no particle faster
-/// than 1.1 × the free drift at its thickness, settled speeds below 1 mm/s. **Not yet at the
-/// bar** (issue 13 stays open): the thickness profile near the coast, too thick by 10-27 % in
-/// the first kilometre and 10-19 % in the second for winds of 10 m/s and more (5 m/s is within
-/// 2 %), and the rows across the channel, which differ by up to 27 % (bins of 2 km hold 1-4
-/// particles a row). These are held to two-sided regression bounds — the profile 30 %, beyond
-/// the first kilometre 25 %, the rows 30 % — so a change that makes them worse fails here.
+/// Asserted at issue 13's bar: mass to round-off, pack length within 10 %, the thickness
+/// profile beyond the first kilometre from the coast within 10 %, no particle faster than
+/// 1.1 × the free drift at its thickness, settled speeds below 1 mm/s. **Not yet at the bar**
+/// (issue 13 stays open): the kilometre against the coast, too thick by 7-18 % for winds of
+/// 10 m/s and more (5 m/s is within 2 %), and the rows across the channel, which differ by up
+/// to 22 % (bins of 2 km hold 1-4 particles a row). These are held to two-sided regression
+/// bounds — the profile 20 %, the rows 25 % — so a change that makes them worse fails here.
 #[test]
 fn a_pack_pushed_onto_a_coast_settles_at_the_balance_of_wind_and_strength() {
     let p = pile_up::params();
@@ -96,13 +96,13 @@ fn a_pack_pushed_onto_a_coast_settles_at_the_balance_of_wind_and_strength() {
                 ));
             }
             for (what, error, bound) in [
-                ("N h profile beyond 1 km off", c.nh_error_beyond_wall, 0.25),
-                ("N h profile off", c.nh_error, 0.30),
-                ("rows differ", c.across, 0.30),
+                ("N h profile beyond 1 km off", c.nh_error_beyond_wall, 0.10),
+                ("N h profile off", c.nh_error, 0.20),
+                ("rows differ", c.across, 0.25),
             ] {
                 if error > bound {
                     failures.push(format!(
-                        "{tag}: {what} by {:.1} % (regression bound {:.0} %)",
+                        "{tag}: {what} by {:.1} % (bound {:.0} %)",
                         100.0 * error,
                         100.0 * bound
                     ));

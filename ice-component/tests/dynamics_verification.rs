@@ -388,3 +388,84 @@ fn one_and_two_threads_give_identical_bits() {
     assert_eq!(bits(&a.thickness), bits(&b.thickness));
     assert_eq!(a.stress, b.stress);
 }
+
+/// A stress that varies along a straight coast is felt in full next to it (the coast's
+/// renormalisation, `wall::with_land`). Land south of y = 0 on cells of 250 m; particles on a
+/// 1-km lattice from y = 0.5 km, at rest, uniform N h, holding σxx = σ0 + b x (inside the yield
+/// surface) and σyy = σxy = 0. The exact internal acceleration is a_x = N h b / M = b/ρ_i
+/// everywhere, a_y = 0 (the coast is free-slip and the stress is uniform across it).
+///
+/// Checked on the lattice's middle columns and its 10 rows next to the coast (more than 3 h
+/// from its free edges, where the concentration reads low and the ice yields): a_x within 2 % of b/ρ_i
+/// in every row, the row next to the coast included, and |a_y| below 2 % of |a_x|. The
+/// tolerance is the interior rows' own discretisation error (0.44 %, the Gaussian cut at 3 h)
+/// plus the mask's quadrature of Γ (within 0.005 of the half-plane integral, `wall`'s unit
+/// test), which at Γ ≈ 0.24 (the first row, d = h/2) is 0.7 % of 1 − Γ; measured: 0.14 % in
+/// the first row, 0.73 % in the second. The pair sum with the mirror term but without the
+/// division recovers only the ice's share of the kernel: 23.7 % short in the first row, 2.4 %
+/// in the second, which this fails.
+#[test]
+fn a_stress_gradient_along_a_coast_is_felt_in_full() {
+    let params = DynParams::default();
+    let c = 250.0;
+    let (mnx, mny) = (200usize, 80usize);
+    let (x_west, y_south) = (-5000.0, -5000.0);
+    let land: Vec<bool> = (0..mnx * mny)
+        .map(|k| y_south + ((k / mnx) as f64 + 0.5) * c < 0.0)
+        .collect();
+    let domain = Domain::of_mask(LandMask {
+        x_west,
+        y_south,
+        dx: c,
+        dy: c,
+        nx: mnx,
+        ny: mny,
+        land,
+    });
+    let (nx, ny, d) = (40usize, 18usize, 1000.0);
+    let mut parts =
+        Particles::seed_lattice(0.5 * d, 0.5 * d, nx, ny, d, 1.0, params.rho_ice, &|_, _| {
+            Some((0.2, 0.95))
+        });
+    initialise(&mut parts, params.kernel.build().as_ref());
+    let (sigma0, b) = (-2000.0, -0.05); // Pa, Pa/m: −4 kPa at x = 40 km, σ_P(0.95) = 10.1 kPa
+    for k in 0..parts.len() {
+        parts.elastic[k] = [sigma0 + b * parts.x[k], 0.0, 0.0];
+    }
+    let mut dynamics = Dynamics::new(params.clone(), domain).unwrap();
+    dynamics.neighbours(&parts);
+    dynamics.coast(&parts);
+    dynamics.density(&mut parts);
+    // The lattice's free edges read a low concentration and may yield; the particles checked
+    // must hold the stress they were given.
+    dynamics.velocity_gradient_and_stress(&mut parts, 1.0);
+    dynamics.force(&parts);
+    let acc = dynamics.internal_accelerations();
+    let want = b / params.rho_ice;
+    let mut worst_row = vec![0.0_f64; 10];
+    for k in 0..parts.len() {
+        if !(15_000.0..25_000.0).contains(&parts.x[k]) || parts.y[k] > 10_000.0 {
+            continue;
+        }
+        assert_eq!(parts.stress[k], parts.elastic[k], "particle {k} yielded");
+        let row = (parts.y[k] / d) as usize;
+        let e = (acc[k][0] / want - 1.0).abs();
+        worst_row[row] = worst_row[row].max(e);
+        assert!(
+            acc[k][1].abs() < 0.02 * want.abs(),
+            "particle at ({}, {}): a_y {} against a_x {want}",
+            parts.x[k],
+            parts.y[k],
+            acc[k][1]
+        );
+    }
+    eprintln!("worst relative error of a_x per row from the coast: {worst_row:.4?}");
+    for (row, e) in worst_row.iter().enumerate() {
+        assert!(
+            *e < 0.02,
+            "row {row} ({} km from the coast): a_x off by {:.2} %",
+            row as f64 + 0.5,
+            100.0 * e
+        );
+    }
+}

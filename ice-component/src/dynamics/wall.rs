@@ -23,6 +23,9 @@
 //!   which for a uniform normal stress cancels the truncated sum's pull exactly and passes no
 //!   shear (a free-slip wall). (Holding the particle's whole stress instead, shear included,
 //!   was tried: it piles ice into the channel's corners, 2.3 m against 0.22 m.)
+//! - **renormalisation**: the internal acceleration, pair sum and mirror term together, is
+//!   divided by 1 − Γ_i (Ferrand et al. 2013's γ_i), so a stress that varies along the coast
+//!   is felt in full, not by the ice's share of the kernel only ([`with_land`]).
 //!
 //! The kinematic coast of [`super::boundary`] stays as the backstop that keeps every particle at
 //! sea.
@@ -193,6 +196,34 @@ pub fn acceleration_term(dens: f64, sm: [f64; 3], grad: [f64; 2]) -> [f64; 2] {
     let [gx, gy] = grad;
     let k = 2.0 * dens;
     [k * sm[0] * gx, k * sm[1] * gy]
+}
+
+/// A particle's internal acceleration with the land's share (m/s²): the pair sum `pairs` plus
+/// the mirror term ([`acceleration_term`]), divided by 1 − Γ (Γ = `fraction`, capped at
+/// [`GAMMA_MAX`]).
+///
+/// The division is the renormalisation of semi-analytic walls (Ferrand et al. 2013, their
+/// γ_i): the pair sum sees only the ice's share 1 − Γ of the kernel, so of a stress *gradient*
+/// it recovers only (1 − Γ) ∇·S. The mirror term restores the uniform part of the stress (which
+/// the division leaves at zero: pair sum and mirror cancel for a uniform stress), not its
+/// gradient. Without the division, ice along a coast feels a weaker push from the pack behind
+/// it than from the wind, and must pile up a steeper, thicker profile to hold it: in the
+/// channel pile-up, the stress a pack holds at rest exceeded the wind load over its fetch by
+/// 4-10 %, more in the rows along the side coasts.
+///
+/// The same division applied to the velocity gradient was tried and dropped: it amplified the
+/// arrival of fast ice at the coast, to 1.3 × free drift.
+#[inline]
+pub fn with_land(
+    pairs: [f64; 2],
+    dens: f64,
+    sm: [f64; 3],
+    fraction: f64,
+    grad: [f64; 2],
+) -> [f64; 2] {
+    let w = acceleration_term(dens, sm, grad);
+    let keep = 1.0 - fraction.min(GAMMA_MAX);
+    [(pairs[0] + w[0]) / keep, (pairs[1] + w[1]) / keep]
 }
 
 #[cfg(test)]
