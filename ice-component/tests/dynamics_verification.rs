@@ -443,20 +443,21 @@ fn a_stress_gradient_along_a_coast_is_felt_in_full() {
     let acc = dynamics.internal_accelerations();
     let want = b / params.rho_ice;
     let mut worst_row = vec![0.0_f64; 10];
-    for k in 0..parts.len() {
+    for (k, a) in acc.iter().enumerate() {
         if !(15_000.0..25_000.0).contains(&parts.x[k]) || parts.y[k] > 10_000.0 {
             continue;
         }
-        assert_eq!(parts.stress[k], parts.elastic[k], "particle {k} yielded");
+        let given = [sigma0 + b * parts.x[k], 0.0, 0.0];
+        assert_eq!(parts.stress[k], given, "particle {k} yielded");
         let row = (parts.y[k] / d) as usize;
-        let e = (acc[k][0] / want - 1.0).abs();
+        let e = (a[0] / want - 1.0).abs();
         worst_row[row] = worst_row[row].max(e);
         assert!(
-            acc[k][1].abs() < 0.02 * want.abs(),
+            a[1].abs() < 0.02 * want.abs(),
             "particle at ({}, {}): a_y {} against a_x {want}",
             parts.x[k],
             parts.y[k],
-            acc[k][1]
+            a[1]
         );
     }
     eprintln!("worst relative error of a_x per row from the coast: {worst_row:.4?}");
