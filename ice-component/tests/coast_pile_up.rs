@@ -53,9 +53,9 @@ fn the_reference_matches_the_closed_form_where_the_pack_ridges() {
 /// Asserted at issue 13's bar: mass to round-off, pack length within 10 %, the thickness
 /// profile beyond the first kilometre from the coast within 10 %, no particle faster than
 /// 1.1 × the free drift at its thickness, settled speeds below 1 mm/s. **Not yet at the bar**
-/// (issue 13 stays open): the kilometre against the coast, too thick by 7-18 % for winds of
-/// 10 m/s and more (5 m/s is within 2 %), and the rows across the channel, which differ by up
-/// to 22 % (bins of 2 km hold 1-4 particles a row). These are held to two-sided regression
+/// (issue 13 stays open): the kilometre against the coast, too thick by 11-18 % at 15-25 m/s
+/// (5 m/s is within 2 %; at 10 m/s the worst bin, 7-8 %, is 1.5 km out), and the rows across
+/// the channel, which differ by up to 22 % (bins of 2 km hold 1-4 particles a row). These are held to two-sided regression
 /// bounds — the profile 20 %, the rows 25 % — so a change that makes them worse fails here.
 #[test]
 fn a_pack_pushed_onto_a_coast_settles_at_the_balance_of_wind_and_strength() {

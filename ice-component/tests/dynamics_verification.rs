@@ -365,19 +365,45 @@ fn one_and_two_threads_give_identical_bits() {
                 parts.u[k] = 0.2 * (lcg(&mut rng) - 0.5);
                 parts.v[k] = 0.2 * (lcg(&mut rng) - 0.5);
             }
-            let mut d = Dynamics::new(params, Domain::open(-5e3, 36e3, -5e3, 34e3)).unwrap();
+            // Land east of x = 41 km and south of y = −1.5 km on cells of 500 m: the wind and
+            // the current push the patch onto both coasts (the wall's terms and the kinematic
+            // backstop); the box's other edges are open.
+            let c = 500.0;
+            let (x_west, y_south, nx, ny) = (-5e3, -5e3, 110usize, 80usize);
+            let land = (0..nx * ny)
+                .map(|k| {
+                    let xc = x_west + ((k % nx) as f64 + 0.5) * c;
+                    let yc = y_south + ((k / nx) as f64 + 0.5) * c;
+                    xc > 41e3 || yc < -1.5e3
+                })
+                .collect();
+            let domain = Domain::of_mask(LandMask {
+                x_west,
+                y_south,
+                dx: c,
+                dy: c,
+                nx,
+                ny,
+                land,
+            });
+            let mut d = Dynamics::new(params, domain).unwrap();
             let f = Uniform(Sample {
                 wind: [12.0, -4.0],
                 current: [0.1, 0.05],
                 slope: [1e-7, 0.0],
             });
+            let mut contacts = 0;
             for s in 0..48 {
-                d.step(&mut parts, &f, s as f64 * 600.0, 600.0).unwrap();
+                contacts += d
+                    .step(&mut parts, &f, s as f64 * 600.0, 600.0)
+                    .unwrap()
+                    .coast_contacts;
             }
-            parts
+            (parts, contacts)
         })
     };
-    let (a, b) = (run(1), run(2));
+    let ((a, contacts), (b, _)) = (run(1), run(2));
+    assert!(contacts > 0, "the patch must reach the coasts");
     assert!(a.stress.iter().any(|s| s[0] != 0.0));
     assert_eq!(a.len(), b.len());
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
@@ -391,19 +417,27 @@ fn one_and_two_threads_give_identical_bits() {
 
 /// A stress that varies along a straight coast is felt in full next to it (the coast's
 /// renormalisation, `wall::with_land`). Land south of y = 0 on cells of 250 m; particles on a
-/// 1-km lattice from y = 0.5 km, at rest, uniform N h, holding σxx = σ0 + b x (inside the yield
-/// surface) and σyy = σxy = 0. The exact internal acceleration is a_x = N h b / M = b/ρ_i
-/// everywhere, a_y = 0 (the coast is free-slip and the stress is uniform across it).
+/// 1-km lattice from y = 0.5 km, at rest, uniform N h, holding σxx = σ0 + b x and a uniform
+/// σyy (inside the yield surface), σxy = 0. The exact internal acceleration is
+/// a_x = N h b / M = b/ρ_i everywhere, a_y = 0 (the coast is free-slip, and the uniform σyy
+/// pushes on it without pulling the ice).
 ///
 /// Checked on the lattice's middle columns and its 10 rows next to the coast (more than 3 h
 /// from its free edges, where the concentration reads low and the ice yields): a_x within 2 % of b/ρ_i
-/// in every row, the row next to the coast included, and |a_y| below 2 % of |a_x|. The
-/// tolerance is the interior rows' own discretisation error (0.44 %, the Gaussian cut at 3 h)
-/// plus the mask's quadrature of Γ (within 0.005 of the half-plane integral, `wall`'s unit
-/// test), which at Γ ≈ 0.24 (the first row, d = h/2) is 0.7 % of 1 − Γ; measured: 0.14 % in
-/// the first row, 0.73 % in the second. The pair sum with the mirror term but without the
-/// division recovers only the ice's share of the kernel: 23.7 % short in the first row, 2.4 %
-/// in the second, which this fails.
+/// in every row, the row next to the coast included. The tolerance is about twice the sum of
+/// the interior rows' own discretisation error (0.44 %, measured: the lattice and the cut
+/// kernel) and the mask's quadrature of Γ (within 0.005 of the half-plane integral, `wall`'s
+/// unit test), which at Γ ≈ 0.24 (the first row, d = h/2) is 0.7 % of 1 − Γ; measured: 0.14 %
+/// in the first row, 0.73 % in the second. The pair sum with the mirror term but without the
+/// division recovers only the ice's share of the kernel: 23.7 % short in the first row (2.4 %
+/// in the second), which this fails.
+///
+/// And a_y: the truncated pair sum pulls the first row toward the coast by 2 σyy/ρ_i ∂Γ/∂y
+/// (∂Γ/∂y at d = h/2), which the mirror term must cancel. The residual in every row is allowed
+/// 5 % of that pull: the quadrature's bound on ∂Γ/∂y is 1.1 % of it, and the lattice's row sum
+/// of a kernel cut by the coast differs from the integral (measured: 2.6 % in the first two
+/// rows, 0.2 % in the third). Without the mirror term the residual would be the whole pull,
+/// ≈ 35 b/ρ_i in the first row.
 #[test]
 fn a_stress_gradient_along_a_coast_is_felt_in_full() {
     let params = DynParams::default();
@@ -428,9 +462,10 @@ fn a_stress_gradient_along_a_coast_is_felt_in_full() {
             Some((0.2, 0.95))
         });
     initialise(&mut parts, params.kernel.build().as_ref());
-    let (sigma0, b) = (-2000.0, -0.05); // Pa, Pa/m: −4 kPa at x = 40 km, σ_P(0.95) = 10.1 kPa
+    // Pa, Pa/m: σxx from −2 to −4 kPa over 40 km; σ_P(0.95) = 10.1 kPa.
+    let (sigma0, b, syy) = (-2000.0, -0.05, -1500.0);
     for k in 0..parts.len() {
-        parts.elastic[k] = [sigma0 + b * parts.x[k], 0.0, 0.0];
+        parts.elastic[k] = [sigma0 + b * parts.x[k], syy, 0.0];
     }
     let mut dynamics = Dynamics::new(params.clone(), domain).unwrap();
     dynamics.neighbours(&parts);
@@ -443,23 +478,31 @@ fn a_stress_gradient_along_a_coast_is_felt_in_full() {
     let acc = dynamics.internal_accelerations();
     let want = b / params.rho_ice;
     let mut worst_row = vec![0.0_f64; 10];
+    let mut worst_y = vec![0.0_f64; 10];
     for (k, a) in acc.iter().enumerate() {
         if !(15_000.0..25_000.0).contains(&parts.x[k]) || parts.y[k] > 10_000.0 {
             continue;
         }
-        let given = [sigma0 + b * parts.x[k], 0.0, 0.0];
+        let given = [sigma0 + b * parts.x[k], syy, 0.0];
         assert_eq!(parts.stress[k], given, "particle {k} yielded");
         let row = (parts.y[k] / d) as usize;
         let e = (a[0] / want - 1.0).abs();
         worst_row[row] = worst_row[row].max(e);
+        worst_y[row] = worst_y[row].max(a[1].abs() / want.abs());
+        // The pull of the uniform σyy that the mirror term must cancel in the first row,
+        // 2 σyy/ρ_i ∂Γ/∂y with the half-plane ∂Γ/∂y = e^{−d²/h²}/(√π h) at d = h/2.
+        let h = parts.sml[k];
+        let pull = 2.0 * syy.abs() / params.rho_ice * (-0.25_f64).exp()
+            / (std::f64::consts::PI.sqrt() * h);
         assert!(
-            a[1].abs() < 0.02 * want.abs(),
-            "particle at ({}, {}): a_y {} against a_x {want}",
+            a[1].abs() < 0.05 * pull,
+            "particle at ({}, {}): a_y {} against the mirror's pull {pull} and a_x {want}",
             parts.x[k],
             parts.y[k],
             a[1]
         );
     }
+    eprintln!("largest |a_y| / |b/ρ_i| per row from the coast: {worst_y:.4?}");
     eprintln!("worst relative error of a_x per row from the coast: {worst_row:.4?}");
     for (row, e) in worst_row.iter().enumerate() {
         assert!(

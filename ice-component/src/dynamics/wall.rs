@@ -33,9 +33,9 @@
 use super::boundary::LandMask;
 use crate::sph::Kernel;
 
-/// Largest land fraction used in the density correction (a particle in a one-cell inlet can
-/// have most of its kernel on land; the mirror assumption there would multiply its density by
-/// more than 1/(1 − 0.75) = 4).
+/// Largest land fraction used in the density correction and the force's renormalisation (a
+/// particle in a one-cell inlet can have most of its kernel on land; the mirror assumption
+/// there would multiply its density and its force by more than 1/(1 − 0.75) = 4).
 pub const GAMMA_MAX: f64 = 0.75;
 
 /// The land under one particle's kernel.
@@ -208,8 +208,8 @@ pub fn acceleration_term(dens: f64, sm: [f64; 3], grad: [f64; 2]) -> [f64; 2] {
 /// the division leaves at zero: pair sum and mirror cancel for a uniform stress), not its
 /// gradient. Without the division, ice along a coast feels a weaker push from the pack behind
 /// it than from the wind, and must pile up a steeper, thicker profile to hold it: in the
-/// channel pile-up, the stress a pack holds at rest exceeded the wind load over its fetch by
-/// 4-10 %, more in the rows along the side coasts.
+/// channel pile-ups, the stress a pack holds at rest exceeded the wind load over its fetch by
+/// 4-16 %.
 ///
 /// The same division applied to the velocity gradient was tried and dropped: it amplified the
 /// arrival of fast ice at the coast, to 1.3 × free drift.
