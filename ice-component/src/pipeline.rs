@@ -147,8 +147,9 @@ pub struct Dynamics {
     pub pairs: PairList,
     /// The mask prepared for the coast's wall terms (None: no mask, or `coast_wall` off).
     wall: Option<CoastWall>,
-    /// Fraction Γ of each particle's kernel on land, this sub-step (empty without a wall).
-    land_fraction: Vec<f64>,
+    /// The ice's share of each particle's kernel this sub-step, 1 − min(Γ, `GAMMA_MAX`) with Γ
+    /// the share on land ([`wall::ice_share`]; empty without a wall).
+    land_share: Vec<f64>,
     /// Its gradient ∇Γ, 1/m.
     land_gradient: Vec<[f64; 2]>,
     rebuilds: usize,
@@ -203,7 +204,7 @@ impl Dynamics {
         Ok(Dynamics {
             kernel: params.kernel.build(),
             wall,
-            land_fraction: Vec::new(),
+            land_share: Vec::new(),
             land_gradient: Vec::new(),
             params,
             domain,
@@ -367,7 +368,7 @@ impl Dynamics {
     /// Stage 2a: the land under each particle's kernel (none without a coast wall).
     pub fn coast(&mut self, p: &Particles) {
         let (Some(w), Some(mask)) = (&self.wall, self.domain.mask.as_ref()) else {
-            self.land_fraction.clear();
+            self.land_share.clear();
             self.land_gradient.clear();
             return;
         };
@@ -376,7 +377,7 @@ impl Dynamics {
             mask: &crate::dynamics::boundary::LandMask,
             k: &K,
             p: &Particles,
-            fraction: &mut Vec<f64>,
+            share: &mut Vec<f64>,
             gradient: &mut Vec<[f64; 2]>,
         ) {
             (0..p.len())
@@ -384,11 +385,11 @@ impl Dynamics {
                 .with_min_len(256)
                 .map(|i| {
                     let l = w.land_under_kernel(mask, k, p.x[i], p.y[i], p.sml[i]);
-                    (l.fraction, l.gradient)
+                    (wall::ice_share(l.fraction), l.gradient)
                 })
-                .unzip_into_vecs(fraction, gradient);
+                .unzip_into_vecs(share, gradient);
         }
-        let (f, g) = (&mut self.land_fraction, &mut self.land_gradient);
+        let (f, g) = (&mut self.land_share, &mut self.land_gradient);
         match self.params.kernel {
             KernelChoice::Gaussian { cutoff } => fill(w, mask, &Gaussian::new(cutoff), p, f, g),
             KernelChoice::WendlandC2 => fill(w, mask, &WendlandC2, p, f, g),
@@ -412,14 +413,13 @@ impl Dynamics {
             sml_ratio_max: q.sml_ratio_max,
             sml_relaxation: q.sml_relaxation,
             bulk_modulus: q.bulk_modulus,
-            land_fraction_max: wall::GAMMA_MAX,
         };
         density::update(
             p,
             &self.pairs,
             kernel,
             &c,
-            &self.land_fraction,
+            &self.land_share,
             &mut self.vol,
             &mut self.density,
         );
@@ -487,14 +487,14 @@ impl Dynamics {
             &mut self.acc_scratch,
         );
         if !self.land_gradient.is_empty() {
-            let (fraction, gradient) = (&self.land_fraction, &self.land_gradient);
+            let (share, gradient) = (&self.land_share, &self.land_gradient);
             let (sm, dens) = (&self.s_over_m2, &p.dens);
             self.acc
                 .par_iter_mut()
                 .with_min_len(1024)
                 .enumerate()
                 .for_each(|(k, a)| {
-                    *a = wall::with_land(*a, dens[k], sm[k], fraction[k], gradient[k]);
+                    *a = wall::with_land(*a, dens[k], sm[k], share[k], gradient[k]);
                 });
         }
     }

@@ -2,7 +2,7 @@
 //! (PHYSICS.md §4): free drift, rigid advection, conservation of mass and momentum, a 1-D
 //! pile-up against a wall, and bit-identical results on 1 and 2 threads.
 
-use ice_component::dynamics::boundary::{Domain, LandMask};
+use ice_component::dynamics::boundary::Domain;
 use ice_component::dynamics::forcing::{Sample, Uniform};
 use ice_component::dynamics::momentum::{internal_acceleration, stress_over_m2};
 use ice_component::dynamics::params::DynParams;
@@ -265,26 +265,10 @@ fn pile_up_against_a_wall_is_conservative_bounded_and_steady() {
     let (nx, ny) = (36usize, 10usize);
     // Mask cells of 1 km: land from x = 40 km and on the rows below y = 0 and above y = 10 km.
     let (mnx, mny) = (44usize, 14usize);
-    let x_west = -2.0 * d - 0.5 * d;
-    let y_south = -2.0 * d - 0.5 * d;
-    let mut land = vec![false; mnx * mny];
-    for j in 0..mny {
-        for i in 0..mnx {
-            let xc = x_west + (i as f64 + 0.5) * d;
-            let yc = y_south + (j as f64 + 0.5) * d;
-            land[j * mnx + i] = xc > 39_500.0 || !(-1000.0..=10_000.0).contains(&yc);
-        }
-    }
-    let mask = LandMask {
-        x_west,
-        y_south,
-        dx: d,
-        dy: d,
-        nx: mnx,
-        ny: mny,
-        land,
-    };
-    let domain = Domain::of_mask(mask);
+    let corner = (-2.0 * d - 0.5 * d, -2.0 * d - 0.5 * d);
+    let domain = common::mask_domain(corner, d, (mnx, mny), |x, y| {
+        x > 39_500.0 || !(-1000.0..=10_000.0).contains(&y)
+    });
     let mut parts = Particles::seed_lattice(0.0, 0.0, nx, ny, d, 1.0, params.rho_ice, &|_, _| {
         Some((0.1, 0.9))
     });
@@ -369,23 +353,8 @@ fn one_and_two_threads_give_identical_bits() {
             // the current push the patch onto both coasts (the wall's terms and the kinematic
             // backstop); the box's other edges are open.
             let c = 500.0;
-            let (x_west, y_south, nx, ny) = (-5e3, -5e3, 110usize, 80usize);
-            let land = (0..nx * ny)
-                .map(|k| {
-                    let xc = x_west + ((k % nx) as f64 + 0.5) * c;
-                    let yc = y_south + ((k / nx) as f64 + 0.5) * c;
-                    xc > 41e3 || yc < -1.5e3
-                })
-                .collect();
-            let domain = Domain::of_mask(LandMask {
-                x_west,
-                y_south,
-                dx: c,
-                dy: c,
-                nx,
-                ny,
-                land,
-            });
+            let domain =
+                common::mask_domain((-5e3, -5e3), c, (110, 80), |x, y| x > 41e3 || y < -1.5e3);
             let mut d = Dynamics::new(params, domain).unwrap();
             let f = Uniform(Sample {
                 wind: [12.0, -4.0],
@@ -442,20 +411,7 @@ fn one_and_two_threads_give_identical_bits() {
 fn a_stress_gradient_along_a_coast_is_felt_in_full() {
     let params = DynParams::default();
     let c = 250.0;
-    let (mnx, mny) = (200usize, 80usize);
-    let (x_west, y_south) = (-5000.0, -5000.0);
-    let land: Vec<bool> = (0..mnx * mny)
-        .map(|k| y_south + ((k / mnx) as f64 + 0.5) * c < 0.0)
-        .collect();
-    let domain = Domain::of_mask(LandMask {
-        x_west,
-        y_south,
-        dx: c,
-        dy: c,
-        nx: mnx,
-        ny: mny,
-        land,
-    });
+    let domain = common::mask_domain((-5000.0, -5000.0), c, (200, 80), |_, y| y < 0.0);
     let (nx, ny, d) = (40usize, 18usize, 1000.0);
     let mut parts =
         Particles::seed_lattice(0.5 * d, 0.5 * d, nx, ny, d, 1.0, params.rho_ice, &|_, _| {

@@ -38,6 +38,13 @@ use crate::sph::Kernel;
 /// there would multiply its density and its force by more than 1/(1 − 0.75) = 4).
 pub const GAMMA_MAX: f64 = 0.75;
 
+/// The ice's share of a kernel with the fraction Γ on land, 1 − min(Γ, [`GAMMA_MAX`]): what the
+/// density sum and the force are divided by.
+#[inline]
+pub fn ice_share(fraction: f64) -> f64 {
+    1.0 - fraction.min(GAMMA_MAX)
+}
+
 /// The land under one particle's kernel.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LandUnder {
@@ -199,8 +206,8 @@ pub fn acceleration_term(dens: f64, sm: [f64; 3], grad: [f64; 2]) -> [f64; 2] {
 }
 
 /// A particle's internal acceleration with the land's share (m/s²): the pair sum `pairs` plus
-/// the mirror term ([`acceleration_term`]), divided by 1 − Γ (Γ = `fraction`, capped at
-/// [`GAMMA_MAX`]).
+/// the mirror term ([`acceleration_term`]), divided by the ice's share of the kernel, `share`
+/// = 1 − Γ ([`ice_share`]).
 ///
 /// The division is the renormalisation of semi-analytic walls (Ferrand et al. 2013, their
 /// γ_i): the pair sum sees only the ice's share 1 − Γ of the kernel, so of a stress *gradient*
@@ -214,16 +221,9 @@ pub fn acceleration_term(dens: f64, sm: [f64; 3], grad: [f64; 2]) -> [f64; 2] {
 /// The same division applied to the velocity gradient was tried and dropped: it amplified the
 /// arrival of fast ice at the coast, to 1.3 × free drift.
 #[inline]
-pub fn with_land(
-    pairs: [f64; 2],
-    dens: f64,
-    sm: [f64; 3],
-    fraction: f64,
-    grad: [f64; 2],
-) -> [f64; 2] {
+pub fn with_land(pairs: [f64; 2], dens: f64, sm: [f64; 3], share: f64, grad: [f64; 2]) -> [f64; 2] {
     let w = acceleration_term(dens, sm, grad);
-    let keep = 1.0 - fraction.min(GAMMA_MAX);
-    [(pairs[0] + w[0]) / keep, (pairs[1] + w[1]) / keep]
+    [(pairs[0] + w[0]) / share, (pairs[1] + w[1]) / share]
 }
 
 #[cfg(test)]

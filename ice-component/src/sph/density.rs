@@ -112,8 +112,6 @@ pub struct DensityParams {
     /// Elastic bulk modulus K_b, Pa, for the unloaded density of the ridging rule (0: no
     /// elasticity, every compression beyond N_max ridges).
     pub bulk_modulus: f64,
-    /// Largest land fraction Γ the density correction uses ([`update`]).
-    pub land_fraction_max: f64,
 }
 
 /// Work arrays of the density stage, kept between steps.
@@ -140,9 +138,8 @@ struct Piece<'a> {
 /// quantities depend only on its own M, so they are set as soon as its sum is complete; the new
 /// smoothing lengths take effect after the sweep.
 ///
-/// `land` is the fraction Γ of each particle's kernel that lies on land (empty: no coast;
-/// [`crate::dynamics::wall`]): the sum misses that share, so
-/// M = sum/(1 − min(Γ, `land_fraction_max`)).
+/// `share` is the ice's share of each particle's kernel where part of it lies on land (empty:
+/// no coast; [`crate::dynamics::wall::ice_share`]): the sum misses the rest, so M = sum/share.
 /// Eq. 7's smoothing length follows the sum itself, as its reference M0 was taken
 /// ([`initialise`]): it sets the resolution, which the land does not change.
 pub fn update<K: Kernel + ?Sized>(
@@ -150,7 +147,7 @@ pub fn update<K: Kernel + ?Sized>(
     pairs: &PairList,
     kernel: &K,
     c: &DensityParams,
-    land: &[f64],
+    share: &[f64],
     vol: &mut Vec<f64>,
     scratch: &mut DensityScratch,
 ) {
@@ -184,8 +181,8 @@ pub fn update<K: Kernel + ?Sized>(
     sweep::sum_pieces(pieces, |pc| {
         mass_sweep(pairs, mass, pc.r, pc.acc, |o, k, sum| {
             let raw = mass[k] * kernel.self_value(sml[k]) + sum;
-            let m = match land.get(k) {
-                Some(&g) if g > 0.0 => raw / (1.0 - g.min(c.land_fraction_max)),
+            let m = match share.get(k) {
+                Some(&s) if s < 1.0 => raw / s,
                 _ => raw,
             };
             pc.dens[o] = m;

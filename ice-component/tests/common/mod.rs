@@ -7,6 +7,7 @@ pub mod pile_up;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use ice_component::dynamics::boundary::{Domain, LandMask};
 use ice_component::thermo::column::ColumnForcing;
 use seaice_tests::Proc;
 
@@ -101,4 +102,30 @@ pub fn jz_forcing(t: f64) -> ColumnForcing {
         lw_down: None,
         ocean_heat_flux: None,
     }
+}
+
+/// A domain on a mask of `nx` × `ny` square cells of `cell` m from (`x_west`, `y_south`), a cell
+/// being land where `land(x, y)` holds at its centre.
+pub fn mask_domain(
+    (x_west, y_south): (f64, f64),
+    cell: f64,
+    (nx, ny): (usize, usize),
+    land: impl Fn(f64, f64) -> bool,
+) -> Domain {
+    let land = (0..nx * ny)
+        .map(|k| {
+            let x = x_west + ((k % nx) as f64 + 0.5) * cell;
+            let y = y_south + ((k / nx) as f64 + 0.5) * cell;
+            land(x, y)
+        })
+        .collect();
+    Domain::of_mask(LandMask {
+        x_west,
+        y_south,
+        dx: cell,
+        dy: cell,
+        nx,
+        ny,
+        land,
+    })
 }

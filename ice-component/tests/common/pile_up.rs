@@ -21,7 +21,7 @@
 
 #![allow(dead_code)]
 
-use ice_component::dynamics::boundary::{Domain, LandMask};
+use ice_component::dynamics::boundary::Domain;
 use ice_component::dynamics::forcing::{DynForcing, Sample};
 use ice_component::dynamics::params::DynParams;
 use ice_component::pipeline::Dynamics;
@@ -92,22 +92,8 @@ pub fn domain() -> Domain {
     let y_south = -band;
     let nx = ((X_WALL + band - x_west) / c).round() as usize;
     let ny = ((NY as f64 * D + 2.0 * band) / c).round() as usize;
-    let mut land = vec![false; nx * ny];
-    for j in 0..ny {
-        for i in 0..nx {
-            let xc = x_west + (i as f64 + 0.5) * c;
-            let yc = y_south + (j as f64 + 0.5) * c;
-            land[j * nx + i] = xc > X_WALL || yc < 0.0 || yc > NY as f64 * D;
-        }
-    }
-    Domain::of_mask(LandMask {
-        x_west,
-        y_south,
-        dx: c,
-        dy: c,
-        nx,
-        ny,
-        land,
+    super::mask_domain((x_west, y_south), c, (nx, ny), |x, y| {
+        x > X_WALL || y < 0.0 || y > NY as f64 * D
     })
 }
 
@@ -215,8 +201,6 @@ impl Reference {
 /// What a pile-up run ended with, and the largest speeds it saw.
 #[derive(Clone, Debug)]
 pub struct Outcome {
-    /// The wind.
-    pub wind: Wind,
     /// Final particles.
     pub parts: Particles,
     /// Largest ratio of a particle's speed to the free drift at its thickness and the wind of
@@ -224,8 +208,6 @@ pub struct Outcome {
     pub max_speed_ratio: f64,
     /// Largest particle speed over the last 12 h, m/s.
     pub settled_speed: f64,
-    /// Largest mean thickness N h (m) 12 h before the end and at the end.
-    pub nh_max_then_now: (f64, f64),
     /// Mass at the start and the end, kg.
     pub mass: (f64, f64),
 }
@@ -239,7 +221,7 @@ pub fn run(p: &DynParams, wind: Wind, days: f64) -> Outcome {
     let total = days * 86_400.0 + if wind.ramped { RAMP_S } else { 0.0 };
     let steps = (total / DT).round() as usize;
     let last_12h = steps - (12.0 * 3600.0 / DT) as usize;
-    let (mut ratio, mut settled, mut nh_then) = (0.0_f64, 0.0_f64, 0.0);
+    let (mut ratio, mut settled) = (0.0_f64, 0.0_f64);
     for s in 0..steps {
         let t = s as f64 * DT;
         let r = dynamics
@@ -258,24 +240,13 @@ pub fn run(p: &DynParams, wind: Wind, days: f64) -> Outcome {
                 settled = settled.max(speed);
             }
         }
-        if s + 1 == last_12h {
-            nh_then = nh_max(&parts);
-        }
     }
     Outcome {
-        wind,
         max_speed_ratio: ratio,
         settled_speed: settled,
-        nh_max_then_now: (nh_then, nh_max(&parts)),
         mass: (m0, parts.total_mass()),
         parts,
     }
-}
-
-fn nh_max(p: &Particles) -> f64 {
-    (0..p.len())
-        .map(|k| p.conc[k] * p.thickness[k])
-        .fold(0.0, f64::max)
 }
 
 /// The comparison of a run's final pack with the reference.
