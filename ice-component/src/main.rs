@@ -174,6 +174,54 @@ impl Bus {
 }
 
 #[derive(Subcommand, Debug)]
+enum StudyCmd {
+    /// Wall time, peak memory and error against a reference run for each choice
+    /// (docs/speed-accuracy.md).
+    SpeedAccuracy {
+        /// Coupled scene (default: the Liaodong Bay case).
+        scene: Option<PathBuf>,
+        /// Output folder (must be absent or empty; default a fresh `out/study-<UTC time>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The reduced matrix (what CI runs): a few runs of the first 3 model hours on
+        /// coarser lattices.
+        #[arg(long)]
+        quick: bool,
+        /// Each run covers only the first N model hours (1 to 1000000; a whole number of every
+        /// run's coupling interval).
+        #[arg(long, value_parser = parse_steps)]
+        hours: Option<u64>,
+        /// Only the runs whose names contain this (repeatable; the reference always runs).
+        #[arg(long)]
+        only: Vec<String>,
+        /// Continue a study in --out: runs that finished there with the same scene are kept
+        /// (with their measured times), the others run; the table and plot are rewritten.
+        #[arg(long)]
+        resume: bool,
+    },
+    /// The coupled run at its extremes: the largest stable step per resolution (no
+    /// sub-cycling, limits not enforced) against the computed limit, and a storm, a cold
+    /// snap, a warm spell, a 2 m/s tide and a 6 h coupling interval, each ending finite with
+    /// closed budgets or with a named error (stability.md, stability.csv).
+    Stability {
+        /// Coupled scene (default: the Liaodong Bay case).
+        scene: Option<PathBuf>,
+        /// Output folder (must be absent or empty; default a fresh `out/stability-<UTC time>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The reduced study (what CI runs): 12 h runs, the 4 km ladder's first three steps.
+        #[arg(long)]
+        quick: bool,
+        /// Each run covers only the first N model hours.
+        #[arg(long, value_parser = parse_steps)]
+        hours: Option<u64>,
+        /// Continue a study in --out (finished runs with the same scene are kept).
+        #[arg(long)]
+        resume: bool,
+    },
+}
+
+#[derive(Subcommand, Debug)]
 enum Cmd {
     /// The coupled run: without SCENE the embedded Liaodong Bay 48 h case (scenes/liaodong-bay.toml),
     /// or a coupled scene; every role it needs (ice, ocean, atmosphere) as its own process,
@@ -313,6 +361,14 @@ enum Cmd {
         start_step: u64,
         #[command(flatten)]
         bus: Bus,
+    },
+    /// Studies of the model: `speed-accuracy` runs the coupled scene over a matrix of
+    /// numerical choices (spacing, step, layers, column step, kernel, coupling interval,
+    /// moduli, transport, the presets), each as its own `seaice run`, and writes the table
+    /// (results.md, results.csv) and the error-against-cost plot (pareto.png) into --out.
+    Study {
+        #[command(subcommand)]
+        study: StudyCmd,
     },
     /// The atmosphere of a coupled scene alone ([atmosphere]: constant, station or analytic
     /// winter weather on its lon/lat grid).
@@ -464,6 +520,55 @@ fn main() -> Result<()> {
             steps,
             start_step,
         ),
+        Cmd::Study {
+            study:
+                StudyCmd::SpeedAccuracy {
+                    scene,
+                    out,
+                    quick,
+                    hours,
+                    only,
+                    resume,
+                },
+        } => {
+            let scene = scene.unwrap_or_else(default_scene);
+            let out =
+                out.unwrap_or_else(|| ice_component::app::coupled_run::fresh_out_named("study"));
+            ice_component::app::study::run_study(&ice_component::app::study::StudyOptions {
+                scene,
+                out,
+                quick,
+                hours,
+                only,
+                resume,
+            })
+            .map(|_| ())
+        }
+        Cmd::Study {
+            study:
+                StudyCmd::Stability {
+                    scene,
+                    out,
+                    quick,
+                    hours,
+                    resume,
+                },
+        } => {
+            let scene = scene.unwrap_or_else(default_scene);
+            let out = out
+                .unwrap_or_else(|| ice_component::app::coupled_run::fresh_out_named("stability"));
+            ice_component::app::study::stability::run_stability(
+                &ice_component::app::study::StudyOptions {
+                    scene,
+                    out,
+                    quick,
+                    hours,
+                    only: Vec::new(),
+                    resume,
+                },
+            )
+            .map(|_| ())
+        }
         Cmd::Atmosphere {
             scene,
             steps,

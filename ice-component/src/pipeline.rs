@@ -245,7 +245,10 @@ impl Dynamics {
             self.density(p); // 2
             let lim = self.limits(p); // 3
             let (name, max_dt) = lim.governing();
-            let sub = if max_dt < remaining {
+            let sub = if max_dt < remaining && !self.params.enforce_limits {
+                // A stability experiment: the step as given, whatever the limits say.
+                remaining
+            } else if max_dt < remaining {
                 if !self.params.subcycle {
                     return Err(DynError::TimeStep {
                         limit: name,
@@ -260,7 +263,7 @@ impl Dynamics {
             };
             // What the rest of the step needs at the present limit, checked before any of it
             // runs (a cap is not a budget to spend before saying it is too small).
-            let needed = if max_dt < remaining {
+            let needed = if max_dt < remaining && self.params.enforce_limits {
                 (remaining / max_dt).ceil()
             } else {
                 1.0

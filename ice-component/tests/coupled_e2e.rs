@@ -201,7 +201,7 @@ fn one_particle_through_the_atmosphere_process_reproduces_the_column_scene() {
                 "initial = \"point\"\nlon_deg = 121.35\nlat_deg = 40.5\nthickness_m = 0.15\nconcentration = 0.9\nsurface_temperature_k = 265.15",
             ),
             (
-                "layers = 10\nbase_temperature_k = 271.42        # -1.73 C, the paper's ice-water interface\nsalinity = { kind = \"uniform\", value = 5.0 }",
+                "base_temperature_k = 271.42        # -1.73 C, the paper's ice-water interface\nsalinity = { kind = \"uniform\", value = 5.0 }",
                 physics,
             ),
             (

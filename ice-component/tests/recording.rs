@@ -174,7 +174,14 @@ fn a_changed_ice_is_reported_at_the_first_differing_step_and_a_changed_scene_is_
     live(&s, "iceoryx2", 2, &a);
     let file = a.join("run.mcap");
     // The recorded scene is edited: replaying against it needs saying so.
-    scene(&base, "scene.toml", &[("layers = 10", "layers = 6")]);
+    scene(
+        &base,
+        "scene.toml",
+        &[(
+            "base_temperature_k = 271.42",
+            "layers = 6\nbase_temperature_k = 271.42",
+        )],
+    );
     let (ok, text) = replay(&file, "iceoryx2", &base.join("refused"), &[]);
     assert!(!ok);
     assert!(

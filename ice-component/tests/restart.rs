@@ -277,7 +277,13 @@ fn wrong_checkpoints_and_peers_at_another_step_are_refused_by_name() {
     let other = scene(
         &base,
         "other.toml",
-        &[EVERY_2, ("layers = 10", "layers = 9")],
+        &[
+            EVERY_2,
+            (
+                "base_temperature_k = 271.42",
+                "layers = 9\nbase_temperature_k = 271.42",
+            ),
+        ],
     );
     let cut = base.join("cut.ckpt");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();

@@ -13,4 +13,5 @@ pub mod outdir;
 pub mod record;
 pub mod replay;
 pub mod scene_run;
+pub mod study;
 pub mod supervise;

@@ -280,7 +280,12 @@ fn check_time_step(scene: &DynScene) -> Result<()> {
         scene.dt_s,
         if substeps == 1.0 { "" } else { "s" }
     );
-    if substeps > 1.0 && !scene.params.subcycle {
+    if substeps > 1.0 && !scene.params.subcycle && !scene.params.enforce_limits {
+        println!(
+            "  physics.enforce_limits = false: the step of {} s runs beyond the {name} limit (a stability experiment)",
+            scene.dt_s
+        );
+    } else if substeps > 1.0 && !scene.params.subcycle {
         bail!(
             "scene.dt_s = {} s exceeds the {name} limit of {allowed:.3e} s at t = 0, and physics.subcycle = false (shorten dt_s or allow sub-cycling)",
             scene.dt_s

@@ -69,6 +69,11 @@ pub struct DynParams {
     pub cfl: f64,
     /// Sub-cycle automatically when the step exceeds a limit; otherwise stop with an error.
     pub subcycle: bool,
+    /// With `subcycle` off: refuse a step beyond the computed limits (default). `false` runs
+    /// the step as given whatever the limits say: for stability experiments only
+    /// (`seaice study stability` finds where the scheme really fails, against the limits), a
+    /// step that is unstable then stops the run at the first non-finite particle value.
+    pub enforce_limits: bool,
     /// Most sub-steps allowed in one step before the step fails.
     pub max_substeps: usize,
     /// Tangential velocity kept by a particle stopped at a coast (1: free slip, 0: no slip).
@@ -109,6 +114,7 @@ impl Default for DynParams {
             neighbour_skin: 0.15,
             cfl: 0.5,
             subcycle: true,
+            enforce_limits: true,
             max_substeps: 1000,
             coast_slip: 0.5,
             coast_wall: true,

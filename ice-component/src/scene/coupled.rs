@@ -53,6 +53,8 @@ struct RawScene {
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawModel {
+    /// `"fast"`, `"balanced"` or `"accurate"` (scene::preset).
+    preset: Option<String>,
     dynamics: Option<bool>,
     thermodynamics: Option<bool>,
     thermo_dt_s: Option<f64>,
@@ -69,7 +71,7 @@ struct RawCoupling {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawIce {
-    spacing_m: f64,
+    spacing_m: Option<f64>,
     smoothing_factor: Option<f64>,
     /// "synthetic" (the default), "uniform", "point" or "files".
     initial: Option<String>,
@@ -195,6 +197,8 @@ pub struct CoupledScene {
     pub ocean: Option<toml::Table>,
     /// The mask: land at a lon/lat point (for the peers' grids).
     pub mask: super::grid_file::LonLatGrid,
+    /// The `[model] preset` the scene names (its keys already applied).
+    pub preset: Option<super::preset::Preset>,
 }
 
 impl CoupledScene {
@@ -339,8 +343,31 @@ fn in_table(e: SceneError, table: &str) -> SceneError {
 
 /// Parses and validates a coupled scene; `path` names it and anchors relative files.
 pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, SceneError> {
-    let raw: RawScene = parse_toml(text, path)?;
+    let mut raw: RawScene = parse_toml(text, path)?;
     let c = Ctx { path };
+    let preset = match raw.model.preset.as_deref() {
+        None => None,
+        Some(name) => {
+            let p = super::preset::find(name).ok_or_else(|| {
+                c.field(
+                    "model.preset",
+                    format!("{name:?}"),
+                    "must be \"fast\", \"balanced\" or \"accurate\" (docs/speed-accuracy.md)",
+                )
+            })?;
+            // The preset's keys under the scene's own: parse again from the merged table (the
+            // text parsed above, so its syntax and keys are known good).
+            let mut table: toml::Table = parse_toml(text, path)?;
+            p.apply(&mut table);
+            raw = table
+                .try_into()
+                .map_err(|e: toml::de::Error| SceneError::Toml {
+                    path: path.to_path_buf(),
+                    message: format!("with preset {name:?}: {e}"),
+                })?;
+            Some(p)
+        }
+    };
     let Timing {
         start_s,
         duration_s,
@@ -489,7 +516,19 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
 
     // Ice.
     let ice = &raw.ice;
-    let spacing = c.range("ice.spacing_m", ice.spacing_m, 10.0, 1e5, "m")?;
+    let spacing = c.range(
+        "ice.spacing_m",
+        ice.spacing_m.ok_or_else(|| {
+            c.field(
+                "ice.spacing_m",
+                "(missing)",
+                "required (the particle spacing, m) unless [model] preset gives it",
+            )
+        })?,
+        10.0,
+        1e5,
+        "m",
+    )?;
     let sml_factor = c.range(
         "ice.smoothing_factor",
         ice.smoothing_factor.unwrap_or(1.0),
@@ -837,5 +876,6 @@ pub fn parse_coupled_scene(text: &str, path: &Path) -> Result<CoupledScene, Scen
         atmosphere: raw.atmosphere,
         ocean: raw.ocean,
         mask,
+        preset,
     })
 }

@@ -104,6 +104,7 @@ pub(crate) struct RawPhysics {
     neighbour_skin: Option<f64>,
     cfl: Option<f64>,
     subcycle: Option<bool>,
+    enforce_limits: Option<bool>,
     max_substeps: Option<usize>,
     coast_slip: Option<f64>,
     coast_wall: Option<bool>,
@@ -586,6 +587,16 @@ pub(crate) fn physics(c: &Ctx<'_>, r: RawPhysics, lat_deg: f64) -> Result<DynPar
     );
     if let Some(b) = r.subcycle {
         p.subcycle = b;
+    }
+    if let Some(b) = r.enforce_limits {
+        if !b && p.subcycle {
+            return Err(c.field(
+                "physics.enforce_limits",
+                b,
+                "false applies only with physics.subcycle = false (a stability experiment)",
+            ));
+        }
+        p.enforce_limits = b;
     }
     if let Some(b) = r.coast_wall {
         p.coast_wall = b;

@@ -9,6 +9,7 @@ pub mod column;
 pub mod coupled;
 pub mod dynamics;
 pub mod grid_file;
+pub mod preset;
 pub mod time;
 
 use std::path::PathBuf;

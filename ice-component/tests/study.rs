@@ -1,0 +1,263 @@
+//! `seaice study speed-accuracy --quick` and `seaice study stability --quick`, started as a user
+//! starts them. Speed/accuracy: every run of the reduced matrix finishes, the table, the CSV
+//! and the plot are written, the runs over another transport give the same bits, the error
+//! falls as the lattice is refined, and the budgets of every run close. Stability: the step
+//! the model computes as its limit is stable, and every extreme ends finite with closed
+//! budgets.
+
+mod common;
+
+use std::path::Path;
+use std::time::Duration;
+
+use ice_component::app::study::metrics::read_fields;
+use ice_component::app::study::report::CSV_COLUMNS;
+
+/// The quick matrix takes about a minute on the 2-core VM; this is its limit.
+const STUDY_TIMEOUT: Duration = Duration::from_secs(900);
+
+/// Runs `seaice ARGS` to its end (within the timeout): whether it succeeded, and what it said.
+fn seaice(args: &[&str]) -> (bool, String) {
+    let mut p = seaice_tests::Proc::spawn(env!("CARGO_BIN_EXE_seaice"), args).unwrap();
+    let (status, lines) = p.wait_exit(STUDY_TIMEOUT);
+    (status.success(), lines.join("\n"))
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("UTF-8 path")
+}
+
+/// The CSV as (header, rows of cells). Only an error message may be quoted (it may hold
+/// commas), and it is the last column: the cells before it split plainly.
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    let rows = lines
+        .map(|l| {
+            let n = CSV_COLUMNS.len();
+            l.splitn(n, ',').map(str::to_owned).collect::<Vec<_>>()
+        })
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn the_quick_study_runs_whole_and_its_numbers_hold() {
+    let dir = common::tmp("study-quick");
+    let out = dir.join("study");
+    let scene = common::repo().join("scenes/liaodong-bay.toml");
+    let study = [
+        "study",
+        "speed-accuracy",
+        s(&scene),
+        "--quick",
+        "--out",
+        s(&out),
+    ];
+    let (ok, said) = seaice(&study);
+    assert!(ok, "{said}");
+    let (header, rows) = read_csv(&out.join("results.csv"));
+    assert_eq!(header, CSV_COLUMNS);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let row = |name: &str| {
+        rows.iter()
+            .find(|r| r[0] == name)
+            .unwrap_or_else(|| panic!("no row {name}"))
+    };
+    let val = |name: &str, c: &str| -> f64 { row(name)[col(c)].parse().unwrap() };
+    let names = [
+        "reference",
+        "base",
+        "preset-fast",
+        "preset-balanced",
+        "preset-accurate",
+        "spacing-8000",
+        "spacing-4000",
+        "layers-0",
+        "layers-2",
+        "transport-iceoryx2",
+    ];
+    assert_eq!(rows.len(), names.len());
+    for n in names {
+        let r = row(n);
+        assert_eq!(r[col("status")], "ok", "{n}: {r:?}");
+        assert!(val(n, "wall_s") > 0.0 && val(n, "peak_rss_mb") > 1.0, "{n}");
+        // The model's own bars: the mass budget to round-off, each column's energy to 1e-3 W/m².
+        assert!(val(n, "mass_residual_rel").abs() < 1e-10, "{n}");
+        assert!(val(n, "energy_residual_w_m2") < 1e-3, "{n}");
+    }
+    // The reference's errors are against itself.
+    assert_eq!(val("reference", "nh_l2_m"), 0.0);
+    // Over iceoryx2 (three processes) the run gives the in-process run's bits.
+    let fields = |n: &str| read_fields(&out.join("runs").join(n).join("out/ice.nc")).unwrap();
+    assert_eq!(fields("transport-iceoryx2"), fields("base"));
+    for c in ["nh_l2_m", "nh_max_m", "station_h_m", "station_ts_k"] {
+        assert_eq!(
+            row("transport-iceoryx2")[col(c)],
+            row("base")[col(c)],
+            "{c}"
+        );
+    }
+    // The lattice converges: the reference is the base's 2 km lattice with finer other choices,
+    // so the error of N h grows as the spacing coarsens, 2 → 4 → 8 km (SPH with h ∝ spacing is
+    // first or second order: 2-4× per doubling; measured 4.6× and 1.9×; asserted 1.3×).
+    let (e2, e4, e8) = (
+        val("base", "nh_l2_m"),
+        val("spacing-4000", "nh_l2_m"),
+        val("spacing-8000", "nh_l2_m"),
+    );
+    assert!(e2 > 0.0 && e4 > 1.3 * e2 && e8 > 1.3 * e4, "{e2} {e4} {e8}");
+    // The plot is a PNG; the table names every run and the Pareto front.
+    let png = std::fs::read(out.join("pareto.png")).unwrap();
+    assert!(png.len() > 10_000 && png.starts_with(b"\x89PNG"));
+    let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    for n in names {
+        assert!(
+            md.contains(&format!("| {n} |")),
+            "{n} missing from results.md"
+        );
+    }
+    assert!(md.contains("Pareto front"));
+    // --resume takes every finished run as it is: nothing runs again, the table is the same.
+    let before = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let (ok, said) = seaice(&[&study[..], &["--resume"]].concat());
+    assert!(ok, "{said}");
+    assert_eq!(
+        said.matches("taken from the earlier run").count(),
+        names.len()
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("results.csv")).unwrap(),
+        before
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_study_refuses_a_used_folder_and_a_broken_scene() {
+    let dir = common::tmp("study-refusals");
+    let used = dir.join("used");
+    std::fs::create_dir_all(&used).unwrap();
+    std::fs::write(used.join("keep.txt"), "mine").unwrap();
+    let scene = common::repo().join("scenes/liaodong-bay.toml");
+    let (ok, e) = seaice(&[
+        "study",
+        "speed-accuracy",
+        s(&scene),
+        "--quick",
+        "--out",
+        s(&used),
+    ]);
+    assert!(!ok);
+    assert!(e.contains("must be absent or empty"), "{e}");
+    assert_eq!(
+        std::fs::read_to_string(used.join("keep.txt")).unwrap(),
+        "mine"
+    );
+    let bad = common::scene(
+        &dir,
+        "bad.toml",
+        &[("preset = \"balanced\"", "preset = \"fastest\"")],
+    );
+    let fresh = dir.join("out");
+    let (ok, e) = seaice(&[
+        "study",
+        "speed-accuracy",
+        s(&bad),
+        "--quick",
+        "--out",
+        s(&fresh),
+    ]);
+    assert!(!ok);
+    assert!(e.contains("model.preset = \"fastest\""), "{e}");
+    assert!(!fresh.exists(), "a refused study wrote nothing");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Splits one CSV line, honouring double quotes.
+fn split_quoted(line: &str) -> Vec<String> {
+    let (mut cells, mut cell, mut quoted) = (Vec::new(), String::new(), false);
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cell.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => cells.push(std::mem::take(&mut cell)),
+            _ => cell.push(c),
+        }
+    }
+    cells.push(cell);
+    cells
+}
+
+#[test]
+fn the_quick_stability_study_ends_every_extreme_finite_with_closed_budgets() {
+    use ice_component::app::study::stability::CSV_COLUMNS as COLUMNS;
+    let dir = common::tmp("stability-quick");
+    let out = dir.join("stability");
+    let scene = common::repo().join("scenes/liaodong-bay.toml");
+    let (ok, said) = seaice(&["study", "stability", s(&scene), "--quick", "--out", s(&out)]);
+    assert!(ok, "{said}");
+    assert!(!said.contains("panicked"), "{said}");
+    let text = std::fs::read_to_string(out.join("stability.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(split_quoted(lines.next().unwrap()), COLUMNS);
+    let rows: Vec<Vec<String>> = lines.map(split_quoted).collect();
+    let col = |name: &str| COLUMNS.iter().position(|h| *h == name).unwrap();
+    let row = |name: &str| {
+        rows.iter()
+            .find(|r| r[0] == name)
+            .unwrap_or_else(|| panic!("no row {name}: {rows:?}"))
+    };
+    // The ladder's first step is the largest divisor of 600 s within the elastic limit the
+    // model computes (cfl 0.5 included): it must be stable.
+    let first = rows
+        .iter()
+        .find(|r| r[col("axis")] == "step ladder")
+        .unwrap();
+    assert_eq!(first[col("verdict")], "finite, budgets closed", "{first:?}");
+    // Every scenario ends finite with closed budgets (the model's own bars, checked by the
+    // study: mass to 1e-10, each column's energy to 1e-3 W/m²).
+    for n in [
+        "base",
+        "storm",
+        "cold-snap",
+        "warm-spell",
+        "tide-2ms",
+        "coupling-6h",
+    ] {
+        assert_eq!(
+            row(n)[col("verdict")],
+            "finite, budgets closed",
+            "{n}: {:?}",
+            row(n)
+        );
+    }
+    // Each did what it is for: the warm spell melts thin ice out (particles removed), the
+    // cold snap freezes open water (particles formed from frazil).
+    let n = |name: &str| -> usize { row(name)[col("particles")].parse().unwrap() };
+    assert!(
+        n("warm-spell") < n("base"),
+        "{} {}",
+        n("warm-spell"),
+        n("base")
+    );
+    assert!(
+        n("cold-snap") > n("base"),
+        "{} {}",
+        n("cold-snap"),
+        n("base")
+    );
+    let md = std::fs::read_to_string(out.join("stability.md")).unwrap();
+    assert!(md.contains("Largest stable step per resolution") && md.contains("| storm |"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
