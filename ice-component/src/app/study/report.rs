@@ -320,7 +320,13 @@ fn plot(path: &Path, rows: &[Row]) -> Result<(), String> {
     chart
         .configure_mesh()
         .x_desc("wall time of the run, s")
-        .x_label_formatter(&|v| format!("{v:.3}"))
+        .x_label_formatter(&|v| {
+            if *v >= 10.0 {
+                format!("{v:.0}")
+            } else {
+                format!("{v:.1}")
+            }
+        })
         .y_label_formatter(&|v| format!("{v:.0e}"))
         .y_desc(format!("N h L2 error, m (0 drawn at {PLOT_FLOOR_M:.0e})"))
         .draw()
