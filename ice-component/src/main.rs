@@ -173,51 +173,61 @@ impl Bus {
     }
 }
 
+/// What every study takes.
+#[derive(Args, Debug)]
+struct StudyArgs {
+    /// Coupled scene (default: the Liaodong Bay case).
+    scene: Option<PathBuf>,
+    /// Output folder (must be absent or empty; default a fresh `out/<study>-<UTC time>`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The reduced study CI runs (speed-accuracy: 10 runs of the first 3 model hours on coarser
+    /// lattices; stability: 12 h runs, the 4 km ladder's first three steps).
+    #[arg(long)]
+    quick: bool,
+    /// Each run covers only the first N model hours (1 to 1000000; a whole number of every
+    /// run's coupling interval).
+    #[arg(long, value_parser = parse_steps)]
+    hours: Option<u64>,
+    /// Continue a study in --out: runs that finished there with the same scene are kept
+    /// (with their measured times), the others run; the tables are rewritten.
+    #[arg(long)]
+    resume: bool,
+}
+
+impl StudyArgs {
+    fn options(self, stem: &str, only: Vec<String>) -> ice_component::app::study::StudyOptions {
+        ice_component::app::study::StudyOptions {
+            scene: self.scene.unwrap_or_else(default_scene),
+            out: self
+                .out
+                .unwrap_or_else(|| ice_component::app::coupled_run::fresh_out_named(stem)),
+            quick: self.quick,
+            hours: self.hours,
+            only,
+            resume: self.resume,
+        }
+    }
+}
+
 #[derive(Subcommand, Debug)]
 enum StudyCmd {
     /// Wall time, peak memory and error against a reference run for each choice
     /// (docs/speed-accuracy.md).
     SpeedAccuracy {
-        /// Coupled scene (default: the Liaodong Bay case).
-        scene: Option<PathBuf>,
-        /// Output folder (must be absent or empty; default a fresh `out/study-<UTC time>`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// The reduced matrix (what CI runs): a few runs of the first 3 model hours on
-        /// coarser lattices.
-        #[arg(long)]
-        quick: bool,
-        /// Each run covers only the first N model hours (1 to 1000000; a whole number of every
-        /// run's coupling interval).
-        #[arg(long, value_parser = parse_steps)]
-        hours: Option<u64>,
+        #[command(flatten)]
+        args: StudyArgs,
         /// Only the runs whose names contain this (repeatable; the reference always runs).
         #[arg(long)]
         only: Vec<String>,
-        /// Continue a study in --out: runs that finished there with the same scene are kept
-        /// (with their measured times), the others run; the table and plot are rewritten.
-        #[arg(long)]
-        resume: bool,
     },
     /// The coupled run at its extremes: the largest stable step per resolution (no
     /// sub-cycling, limits not enforced) against the computed limit, and a storm, a cold
     /// snap, a warm spell, a 2 m/s tide and a 6 h coupling interval, each ending finite with
     /// closed budgets or with a named error (stability.md, stability.csv).
     Stability {
-        /// Coupled scene (default: the Liaodong Bay case).
-        scene: Option<PathBuf>,
-        /// Output folder (must be absent or empty; default a fresh `out/stability-<UTC time>`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// The reduced study (what CI runs): 12 h runs, the 4 km ladder's first three steps.
-        #[arg(long)]
-        quick: bool,
-        /// Each run covers only the first N model hours.
-        #[arg(long, value_parser = parse_steps)]
-        hours: Option<u64>,
-        /// Continue a study in --out (finished runs with the same scene are kept).
-        #[arg(long)]
-        resume: bool,
+        #[command(flatten)]
+        args: StudyArgs,
     },
 }
 
@@ -521,54 +531,14 @@ fn main() -> Result<()> {
             start_step,
         ),
         Cmd::Study {
-            study:
-                StudyCmd::SpeedAccuracy {
-                    scene,
-                    out,
-                    quick,
-                    hours,
-                    only,
-                    resume,
-                },
-        } => {
-            let scene = scene.unwrap_or_else(default_scene);
-            let out =
-                out.unwrap_or_else(|| ice_component::app::coupled_run::fresh_out_named("study"));
-            ice_component::app::study::run_study(&ice_component::app::study::StudyOptions {
-                scene,
-                out,
-                quick,
-                hours,
-                only,
-                resume,
-            })
-            .map(|_| ())
-        }
+            study: StudyCmd::SpeedAccuracy { args, only },
+        } => ice_component::app::study::run_study(&args.options("study", only)).map(|_| ()),
         Cmd::Study {
-            study:
-                StudyCmd::Stability {
-                    scene,
-                    out,
-                    quick,
-                    hours,
-                    resume,
-                },
-        } => {
-            let scene = scene.unwrap_or_else(default_scene);
-            let out = out
-                .unwrap_or_else(|| ice_component::app::coupled_run::fresh_out_named("stability"));
-            ice_component::app::study::stability::run_stability(
-                &ice_component::app::study::StudyOptions {
-                    scene,
-                    out,
-                    quick,
-                    hours,
-                    only: Vec::new(),
-                    resume,
-                },
-            )
-            .map(|_| ())
-        }
+            study: StudyCmd::Stability { args },
+        } => ice_component::app::study::stability::run_stability(
+            &args.options("stability", Vec::new()),
+        )
+        .map(|_| ()),
         Cmd::Atmosphere {
             scene,
             steps,

@@ -27,24 +27,12 @@ fn s(p: &Path) -> &str {
     p.to_str().expect("UTF-8 path")
 }
 
-/// The CSV as (header, rows of cells). Only an error message may be quoted (it may hold
-/// commas), and it is the last column: the cells before it split plainly.
+/// The CSV as (header, rows of cells).
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
-    let header = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_owned)
-        .collect();
-    let rows = lines
-        .map(|l| {
-            let n = CSV_COLUMNS.len();
-            l.splitn(n, ',').map(str::to_owned).collect::<Vec<_>>()
-        })
-        .collect();
-    (header, rows)
+    let header = split_quoted(lines.next().unwrap());
+    (header, lines.map(split_quoted).collect())
 }
 
 #[test]
@@ -208,10 +196,8 @@ fn the_quick_stability_study_ends_every_extreme_finite_with_closed_budgets() {
     let (ok, said) = seaice(&["study", "stability", s(&scene), "--quick", "--out", s(&out)]);
     assert!(ok, "{said}");
     assert!(!said.contains("panicked"), "{said}");
-    let text = std::fs::read_to_string(out.join("stability.csv")).unwrap();
-    let mut lines = text.lines();
-    assert_eq!(split_quoted(lines.next().unwrap()), COLUMNS);
-    let rows: Vec<Vec<String>> = lines.map(split_quoted).collect();
+    let (header, rows) = read_csv(&out.join("stability.csv"));
+    assert_eq!(header, COLUMNS);
     let col = |name: &str| COLUMNS.iter().position(|h| *h == name).unwrap();
     let row = |name: &str| {
         rows.iter()

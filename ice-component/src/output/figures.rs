@@ -32,7 +32,8 @@ pub(crate) fn register_font() {
     });
 }
 
-const COLORS: [RGBColor; 10] = [
+/// The series colours of every figure (matplotlib's tab10).
+pub(crate) const COLORS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),

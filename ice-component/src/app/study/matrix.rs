@@ -23,7 +23,8 @@ pub struct Variant {
     pub transport: Backend,
 }
 
-fn f(v: f64) -> Option<toml::Value> {
+/// A float value to set.
+pub(crate) fn f(v: f64) -> Option<toml::Value> {
     Some(toml::Value::Float(v))
 }
 fn i(v: i64) -> Option<toml::Value> {
@@ -36,7 +37,8 @@ fn b(v: bool) -> Option<toml::Value> {
     Some(toml::Value::Boolean(v))
 }
 
-fn variant(axis: &'static str, name: String, label: String, sets: Vec<Set>) -> Variant {
+/// A run over the in-process transport.
+pub(crate) fn variant(axis: &'static str, name: String, label: String, sets: Vec<Set>) -> Variant {
     Variant {
         name,
         axis,

@@ -83,7 +83,8 @@ fn num(x: f64) -> String {
     }
 }
 
-fn csv_cell(s: &str) -> String {
+/// A CSV cell, quoted when it holds a comma, a quote or a line break.
+pub(crate) fn csv_cell(s: &str) -> String {
     if s.contains([',', '"', '\n']) {
         format!("\"{}\"", s.replace('"', "\"\"").replace('\n', " "))
     } else {
@@ -260,19 +261,6 @@ pub fn write_all(dir: &Path, h: &Header, rows: &[Row]) -> Result<()> {
     Ok(())
 }
 
-const AXIS_COLORS: [RGBColor; 10] = [
-    RGBColor(0, 0, 0),
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(23, 190, 207),
-];
-
 fn plot(path: &Path, rows: &[Row]) -> Result<(), String> {
     crate::output::figures::register_font();
     let reference_s = rows
@@ -338,7 +326,7 @@ fn plot(path: &Path, rows: &[Row]) -> Result<(), String> {
         }
     }
     for (n, axis) in axes.iter().enumerate() {
-        let c = AXIS_COLORS[n % AXIS_COLORS.len()];
+        let c = crate::output::figures::COLORS[n % crate::output::figures::COLORS.len()];
         let mine: Vec<(f64, f64)> = pts
             .iter()
             .filter(|(k, _, _)| rows[*k].variant.axis == *axis)

@@ -18,9 +18,8 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 
-use super::matrix::Variant;
+use super::matrix::{Variant, f, variant};
 use super::{Row, StudyOptions};
-use interfaces::Backend;
 
 /// The station series the scenarios change (the JZ20-2 column scene's synthetic weather).
 const STATION_WEATHER: &str = include_str!("../../../../scenes/jz20-2-weather.csv");
@@ -40,25 +39,6 @@ const DIVISORS_OF_600: [f64; 24] = [
 pub const MASS_BAR: f64 = 1e-10;
 /// See [`MASS_BAR`], W m⁻².
 pub const ENERGY_BAR: f64 = 1e-3;
-
-fn f(v: f64) -> Option<toml::Value> {
-    Some(toml::Value::Float(v))
-}
-
-fn variant(
-    axis: &'static str,
-    name: String,
-    label: String,
-    sets: Vec<super::matrix::Set>,
-) -> Variant {
-    Variant {
-        name,
-        axis,
-        label,
-        sets,
-        transport: Backend::InProcess,
-    }
-}
 
 /// The steps of the ladder for a computed limit `limit_s`: for each factor, the largest
 /// divisor of 600 s not above factor × limit (each once).
@@ -324,13 +304,7 @@ fn csv(rows: &[Row]) -> String {
         ];
         s += &cells
             .iter()
-            .map(|c| {
-                if c.contains([',', '"']) {
-                    format!("\"{}\"", c.replace('"', "\"\""))
-                } else {
-                    c.clone()
-                }
-            })
+            .map(|c| super::report::csv_cell(c))
             .collect::<Vec<_>>()
             .join(",");
         s.push('\n');
