@@ -74,7 +74,8 @@ fn main() {
                 seconds(&text, "new ice"),
                 seconds(&text, "regridding"),
                 100.0 * coupling / wall,
-                seconds(&text, "output (snapshots, files)"),
+                seconds(&text, "output: snapshots during the run")
+                    + seconds(&text, "output: files at the end (NetCDF, figures)"),
                 peak_rss_mb()
             );
             let _ = std::fs::remove_dir_all(&out);

@@ -22,6 +22,8 @@
 //! NaN and infinities are caught after each sub-step and reported with the particle and the
 //! quantity (a chokepoint, as in salva); nothing here prints, reads files or stops the program.
 
+use std::time::{Duration, Instant};
+
 use rayon::prelude::*;
 
 use crate::dynamics::boundary::Domain;
@@ -166,7 +168,22 @@ pub struct Dynamics {
     acc: Vec<[f64; 2]>,
     /// Partial sums of the force sweep.
     acc_scratch: Vec<[f64; 2]>,
+    /// Wall time of each stage of [`Dynamics::step`] ([`STAGE_NAMES`]), summed over every
+    /// sub-step so far: what the driver reports, never an input to the numerics.
+    pub stage_times: [Duration; STAGE_NAMES.len()],
 }
+
+/// The stages of [`Dynamics::step`] in the order it runs them, as [`Dynamics::stage_times`]
+/// counts them.
+pub const STAGE_NAMES: [&str; 7] = [
+    "neighbours (refresh or rebuild)",
+    "coast (land under each kernel)",
+    "density",
+    "limits",
+    "velocity gradient + stress",
+    "force",
+    "integrate (forcing, drag, coasts)",
+];
 
 /// The dynamics' part of a model state ([`Dynamics::state`]).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
@@ -219,6 +236,7 @@ impl Dynamics {
             grad_scratch: Vec::new(),
             acc: Vec::new(),
             acc_scratch: Vec::new(),
+            stage_times: [Duration::ZERO; STAGE_NAMES.len()],
         })
     }
 
@@ -238,12 +256,23 @@ impl Dynamics {
             ..DynReport::default()
         };
         let mut done = 0.0;
+        let mut clock = Instant::now();
+        // Adds the time since the last lap to stage `k`.
+        let mut lap = |times: &mut [Duration; STAGE_NAMES.len()], k: usize| {
+            let now = Instant::now();
+            times[k] += now - clock;
+            clock = now;
+        };
         while done < dt {
             let remaining = dt - done;
             self.neighbours(p); // 1
+            lap(&mut self.stage_times, 0);
             self.coast(p); // 2
+            lap(&mut self.stage_times, 1);
             self.density(p); // 2
+            lap(&mut self.stage_times, 2);
             let lim = self.limits(p); // 3
+            lap(&mut self.stage_times, 3);
             let (name, max_dt) = lim.governing();
             let sub = if max_dt < remaining && !self.params.enforce_limits {
                 // A stability experiment: the step as given, whatever the limits say.
@@ -283,9 +312,12 @@ impl Dynamics {
             }
             rep.pair_steps += self.pairs.inside();
             rep.yielding = self.velocity_gradient_and_stress(p, sub); // 4-5
+            lap(&mut self.stage_times, 4);
             self.force(p); // 6
+            lap(&mut self.stage_times, 5);
             rep.substeps += 1;
             self.integrate(p, forcing, t + done, sub, &mut rep)?; // 7
+            lap(&mut self.stage_times, 6);
             done = if sub == remaining { dt } else { done + sub };
         }
         Ok(rep)

@@ -378,6 +378,21 @@ fn the_default_48_h_run_writes_every_output_and_shows_the_papers_behaviour() {
         parts.iter().all(|p| p.is_finite() && *p >= 0.0),
         "{parts:?}"
     );
+    // The dynamics' seven stages, timed inside the pipeline, make up its row: each is there,
+    // none is negative, and together they are the dynamics clock less the columns'
+    // bookkeeping after each step (outflow, ridging; measured ≈ 0.3 % of it), which may not
+    // reach 10 %. Each is printed to 0.1 ms.
+    let dynamics = row("dynamics (SPH)");
+    let stages: Vec<f64> = ice_component::pipeline::STAGE_NAMES
+        .iter()
+        .map(|n| row(&format!("dynamics: {n}")))
+        .collect();
+    assert!(stages.iter().all(|v| *v >= 0.0), "{stages:?}");
+    let sum: f64 = stages.iter().sum();
+    assert!(
+        sum <= dynamics + 8.0 * 5e-5 && sum >= 0.9 * dynamics,
+        "the stages {stages:?} (sum {sum}) against the dynamics' {dynamics} s"
+    );
     let checks = row("coupling: peer liveness and message checks");
     let total: f64 = text
         .lines()

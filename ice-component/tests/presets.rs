@@ -124,3 +124,25 @@ fn the_default_scene_uses_the_recommended_preset() {
         );
     }
 }
+
+#[test]
+fn seaice_check_says_which_preset_and_what_it_sets() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_seaice"))
+        .args(["check", "scenes/liaodong-bay.toml"])
+        .current_dir(common::repo())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The balanced preset's values as its table gives them (scene::preset::PRESETS).
+    assert!(
+        text.contains(
+            "preset \"balanced\": 2000 m particles, 5 layers, columns every 600 s, K = G = 5.00e5 Pa, Gaussian cut at 3 h"
+        ),
+        "{text}"
+    );
+}

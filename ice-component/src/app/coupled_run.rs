@@ -669,7 +669,8 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
             "coupling: peer liveness and message checks",
             secs(calls - w.total()),
         ),
-        ("output (snapshots, files)", secs(t.output) + out_s),
+        ("output: snapshots during the run", secs(t.output)),
+        ("output: files at the end (NetCDF, figures)", out_s),
     ];
     println!(
         "ice: {} coupling steps with {} in {wall:.2} s wall ({:.1} model h per wall s)",
@@ -680,6 +681,25 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
     println!("time breakdown:");
     for (name, v) in rows {
         println!("  {name:<46} {v:9.4} s  {:5.1} %", pct(v));
+        if name == "dynamics (SPH)" && v > 0.0 {
+            // Its stages, as the pipeline times them (their sum is inside the line above).
+            for (stage, d) in crate::pipeline::STAGE_NAMES
+                .iter()
+                .zip(model.dynamics.stage_times)
+            {
+                let label = format!("dynamics: {stage}");
+                let note = if stage.starts_with("neighbours") {
+                    format!("  ({} rebuilds)", model.dynamics.rebuilds())
+                } else {
+                    String::new()
+                };
+                println!(
+                    "    {label:<44} {:9.4} s  {:5.1} %{note}",
+                    secs(d),
+                    pct(secs(d))
+                );
+            }
+        }
     }
     let accounted: f64 = rows.iter().map(|r| r.1).sum();
     println!(
@@ -898,6 +918,10 @@ pub fn check_coupled(path: &Path) -> Result<()> {
         scene.thermo.layers,
         scene.nodes.x.len()
     );
+    match &scene.preset {
+        Some(p) => println!("  {}", p.describe()),
+        None => println!("  preset: none (every numerical choice is the scene's own)"),
+    }
     println!(
         "  time: {} for {} h, dt {} s, thermodynamics every {} s, coupling every {} s, output every {} s",
         format_utc(scene.start_s),
