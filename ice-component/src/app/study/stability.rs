@@ -2,7 +2,8 @@
 //!
 //! 1. **The largest stable step per resolution.** For each particle spacing, the dynamics step
 //!    is raised in a ladder from the elastic limit the model computes at t = 0 (cfl included)
-//!    to 8 times it, without sub-cycling and with the limits not enforced
+//!    to 8 times it, and on over divisors of the hour up to the coupling interval while every
+//!    step ends finite, without sub-cycling and with the limits not enforced
 //!    (`dynamics.enforce_limits = false`), each run until it ends or stops with a named error
 //!    (a non-finite particle value). The ladder stops at the first step that fails.
 //! 2. **Scenarios**: a storm (30 m/s northerly for 6 h from the first hour), a cold snap
@@ -26,6 +27,11 @@ const STATION_WEATHER: &str = include_str!("../../../../scenes/jz20-2-weather.cs
 
 /// The step ladder's factors on the computed limit.
 const LADDER: [f64; 7] = [1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0];
+
+/// Steps the ladder goes on to when 8 × the limit still ends finite, up to the hourly coupling
+/// interval (from 900 s on the column step follows the dynamics step: it must be a multiple
+/// of it).
+const BEYOND: [f64; 5] = [600.0, 900.0, 1200.0, 1800.0, 3600.0];
 
 /// Steps a ladder may take: the divisors of the column step (600 s) and so of the hourly
 /// coupling.
@@ -53,6 +59,21 @@ pub fn ladder(limit_s: f64) -> Vec<f64> {
         })
         .collect();
     v.dedup();
+    v
+}
+
+/// The steps after `last` that the ladder takes when every step up to it ended finite: the
+/// next of [`BEYOND`] at least 1.5 × `last`, then each further one (at least 1.5 × the one
+/// before).
+pub fn beyond(last: f64) -> Vec<f64> {
+    let mut v = Vec::new();
+    let mut prev = last;
+    for d in BEYOND {
+        if d >= 1.5 * prev * (1.0 - 1e-9) {
+            v.push(d);
+            prev = d;
+        }
+    }
     v
 }
 
@@ -184,7 +205,7 @@ fn rung(spacing: f64, dt: f64) -> Variant {
         vec![
             ("ice.spacing_m", f(spacing)),
             ("scene.dt_s", f(dt)),
-            ("model.thermo_dt_s", f(600.0)),
+            ("model.thermo_dt_s", f(dt.max(600.0))),
             ("dynamics.subcycle", Some(toml::Value::Boolean(false))),
             ("dynamics.enforce_limits", Some(toml::Value::Boolean(false))),
         ],
@@ -232,13 +253,13 @@ pub fn run_stability(o: &StudyOptions) -> Result<Vec<Row>> {
     for &sp in spacings {
         let (name, limit) = computed_limit(&p.base, sp, &p.scene_path)?;
         let mut mine = Vec::new();
-        let steps = ladder(limit);
-        let steps = if o.quick {
-            &steps[..3.min(steps.len())]
-        } else {
-            &steps[..]
-        };
-        for &dt in steps {
+        let mut steps = ladder(limit);
+        if o.quick {
+            steps.truncate(3);
+        }
+        let mut k = 0;
+        while k < steps.len() {
+            let dt = steps[k];
             let r = super::run_variants(o, &p, vec![rung(sp, dt)])?;
             let failed = r[0].result.is_err();
             mine.push(rows.len());
@@ -246,6 +267,12 @@ pub fn run_stability(o: &StudyOptions) -> Result<Vec<Row>> {
             if failed {
                 break;
             }
+            // Every factor up to 8 ended finite: go on until a step fails or the step
+            // reaches the coupling interval (the full study only).
+            if k + 1 == steps.len() && !o.quick {
+                steps.extend(beyond(dt));
+            }
+            k += 1;
         }
         ladder_rows.push((sp, name, limit, mine));
     }
@@ -423,6 +450,11 @@ mod tests {
         );
         // A limit of exactly 60 s starts at 60 s.
         assert_eq!(ladder(60.0)[0], 60.0);
+        // Beyond 8 limits: divisors of the hour, each at least 1.5 × the one before.
+        assert_eq!(beyond(200.0), vec![600.0, 900.0, 1800.0, 3600.0]);
+        assert_eq!(beyond(300.0), vec![600.0, 900.0, 1800.0, 3600.0]);
+        assert_eq!(beyond(600.0), vec![900.0, 1800.0, 3600.0]);
+        assert!(beyond(3600.0).is_empty());
     }
 
     #[test]
