@@ -182,7 +182,8 @@ struct StudyArgs {
     #[arg(long)]
     out: Option<PathBuf>,
     /// The reduced study CI runs (speed-accuracy: 10 runs of the first 3 model hours on coarser
-    /// lattices; stability: 12 h runs, the 4 km ladder's first three steps).
+    /// lattices; stability: 12 h runs, the 4 km ladder's first three steps; scaling: the two
+    /// coarsest lattices).
     #[arg(long)]
     quick: bool,
     /// Each run covers only the first N model hours (1 to 1000000; a whole number of every
@@ -226,6 +227,14 @@ enum StudyCmd {
     /// snap, a warm spell, a 2 m/s tide and a 6 h coupling interval, each ending finite with
     /// closed budgets or with a named error (stability.md, stability.csv).
     Stability {
+        #[command(flatten)]
+        args: StudyArgs,
+    },
+    /// The coupled run's cost from 10³ to 10⁶ particles: the scene's whole mask under uniform
+    /// ice, lattices of 10 km to 315 m, one 600 s coupling interval each on 1 and 2 threads;
+    /// stepping time per model hour, each stage's share, local exponents (scaling.md,
+    /// scaling.csv, scaling.png). --hours runs that many model hours instead of one interval.
+    Scaling {
         #[command(flatten)]
         args: StudyArgs,
     },
@@ -539,6 +548,10 @@ fn main() -> Result<()> {
             &args.options("stability", Vec::new()),
         )
         .map(|_| ()),
+        Cmd::Study {
+            study: StudyCmd::Scaling { args },
+        } => ice_component::app::study::scaling::run_scaling(&args.options("scaling", Vec::new()))
+            .map(|_| ()),
         Cmd::Atmosphere {
             scene,
             steps,

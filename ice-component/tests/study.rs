@@ -247,3 +247,97 @@ fn the_quick_stability_study_ends_every_extreme_finite_with_closed_budgets() {
     assert!(md.contains("Largest stable step per resolution") && md.contains("| storm |"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_quick_scaling_study_measures_each_size_on_one_and_two_threads() {
+    use ice_component::app::study::scaling;
+    let dir = common::tmp("study-scaling");
+    let out = dir.join("scaling");
+    let scene = common::repo().join("scenes/liaodong-bay.toml");
+    let (ok, said) = seaice(&["study", "scaling", s(&scene), "--quick", "--out", s(&out)]);
+    assert!(ok, "{said}");
+    let (header, rows) = read_csv(&out.join("scaling.csv"));
+    assert_eq!(header, scaling::CSV_COLUMNS);
+    assert_eq!(
+        header.iter().filter(|h| h.starts_with("sph_")).count(),
+        ice_component::pipeline::STAGE_NAMES.len()
+    );
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let num = |r: &Vec<String>, name: &str| -> f64 {
+        r[col(name)]
+            .parse()
+            .unwrap_or_else(|_| panic!("{name}: {:?}", r[col(name)]))
+    };
+    // Each quick spacing on each thread count, in that order.
+    let mut expected = Vec::new();
+    for sp in scaling::QUICK_SPACINGS {
+        for t in scaling::THREADS {
+            expected.push((sp, t as f64));
+        }
+    }
+    let got: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| (num(r, "spacing_m"), num(r, "threads")))
+        .collect();
+    assert_eq!(got, expected);
+    for pair in rows.chunks(2) {
+        // The thread count changes the time, never the numerics: the same particles, the
+        // same sub-steps, the same fields bit for bit.
+        for c in ["particles", "substeps"] {
+            assert_eq!(num(&pair[0], c), num(&pair[1], c), "{c}");
+        }
+        let name = |r: &Vec<String>| format!("n-{}-t{}", r[col("spacing_m")], r[col("threads")]);
+        let fields = |r: &Vec<String>| {
+            read_fields(&out.join("runs").join(name(r)).join("out/ice.nc")).unwrap()
+        };
+        let (a, b) = (fields(&pair[0]), fields(&pair[1]));
+        assert!(
+            a.nh == b.nh && a.conc == b.conc,
+            "{} vs {}",
+            name(&pair[0]),
+            name(&pair[1])
+        );
+    }
+    for r in &rows {
+        // One model hour at the scene's 40 s step: its limit at these spacings (≥ 60 s at
+        // 4 km, ∝ spacing) does not bind, so 90 sub-steps exactly.
+        assert_eq!(num(r, "model_s"), 3600.0);
+        assert_eq!(num(r, "substeps"), 90.0);
+        // The SPH's stages make up the dynamics (printed to 0.1 ms each; at least 90 %, the
+        // rest being the columns' bookkeeping after each step), and the list was built.
+        let dynamics = num(r, "dynamics_s");
+        let sph: f64 = header
+            .iter()
+            .filter(|h| h.starts_with("sph_"))
+            .map(|c| num(r, c))
+            .sum();
+        assert!(
+            dynamics > 0.0 && sph <= dynamics + 8.0 * 5e-5 && sph >= 0.9 * dynamics,
+            "SPH stages {sph} s against the dynamics' {dynamics} s"
+        );
+        assert!(num(r, "rebuilds") >= 1.0);
+        // Stepping per model hour is the stages over the hour run.
+        // The stage columns: from the dynamics to the snapshots.
+        let stages: f64 = header[col("dynamics_s")..=col("output_s")]
+            .iter()
+            .map(|c| num(r, c))
+            .sum();
+        let per_hour = num(r, "stepping_per_model_hour_s");
+        assert!((per_hour - stages).abs() <= 1e-3, "{per_hour} vs {stages}");
+    }
+    // The lattice covers a fixed sea area: halving the spacing gives four times the particles
+    // (the coast's cut of the lattice changes that by a share ∝ perimeter × spacing / area,
+    // ≈ 5 % at 10 km).
+    let ratio = num(&rows[2], "particles") / num(&rows[0], "particles");
+    assert!(
+        (ratio - 4.0).abs() <= 0.2,
+        "particles ×{ratio} for half the spacing"
+    );
+    let md = std::fs::read_to_string(out.join("scaling.md")).unwrap();
+    assert!(
+        md.contains("Local exponents") && md.contains("| 5 km | 2 |"),
+        "{md}"
+    );
+    let png = std::fs::read(out.join("scaling.png")).unwrap();
+    assert!(png.len() > 10_000 && png.starts_with(b"\x89PNG"));
+}

@@ -21,6 +21,10 @@ pub struct Variant {
     pub sets: Vec<Set>,
     /// The transport of the run.
     pub transport: Backend,
+    /// The ice's worker threads (`RAYON_NUM_THREADS`; `None`: one per core).
+    pub threads: Option<usize>,
+    /// The run's longest wait for a message, s (`seaice run --timeout`; `None`: its default).
+    pub timeout_s: Option<f64>,
 }
 
 /// A float value to set.
@@ -45,6 +49,8 @@ pub(crate) fn variant(axis: &'static str, name: String, label: String, sets: Vec
         label,
         sets,
         transport: Backend::InProcess,
+        threads: None,
+        timeout_s: None,
     }
 }
 
@@ -219,6 +225,8 @@ fn transport(t: Backend) -> Variant {
         label: t.as_str().into(),
         sets: vec![],
         transport: t,
+        threads: None,
+        timeout_s: None,
     }
 }
 

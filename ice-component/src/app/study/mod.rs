@@ -11,6 +11,7 @@
 pub mod matrix;
 pub mod metrics;
 pub mod report;
+pub mod scaling;
 pub mod stability;
 
 use std::path::{Path, PathBuf};
@@ -53,6 +54,9 @@ pub struct Row {
     pub result: Result<Outcome, String>,
     /// Its errors against the reference (when both ran).
     pub errors: Option<Errors>,
+    /// Its errors against the base run, the scene as it is (when both ran; none for the base
+    /// and the reference themselves).
+    pub errors_base: Option<Errors>,
 }
 
 /// A validated base scene and the folder the study writes.
@@ -209,6 +213,22 @@ pub fn run_study(o: &StudyOptions) -> Result<Vec<Row>> {
             }
         }
     }
+    let base = rows
+        .iter()
+        .find(|r| r.variant.axis == "base")
+        .and_then(|r| r.result.as_ref().ok())
+        .cloned();
+    if let Some(base) = &base {
+        for r in &mut rows {
+            if matches!(r.variant.axis, "base" | "reference") {
+                continue;
+            }
+            if let Ok(out) = &r.result {
+                // Comparable with the reference means comparable with the base (same grid).
+                r.errors_base = metrics::compare(out, base).ok();
+            }
+        }
+    }
     let header = report::Header {
         scene: p.scene_path.display().to_string(),
         quick: o.quick,
@@ -243,14 +263,19 @@ fn resumed(v: &Variant, dir: &Path, text: &str) -> Option<Row> {
         peak_mb: m.get("peak_mb")?.as_f64()?,
         result,
         errors: None,
+        errors_base: None,
     })
 }
 
-/// Runs one variant as its own `seaice run` process; its stderr goes to `run.log`.
+/// Runs one variant as its own `seaice run` process; its stderr goes to `run.log`, its
+/// stdout (the closing time breakdown and budgets) to `run.out`.
 fn run_one(exe: &Path, v: &Variant, scene: &Path, out: &Path) -> Result<Row> {
     let log = out.with_file_name("run.log");
     let log_file =
         std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
+    let stdout = out.with_file_name("run.out");
+    let stdout_file =
+        std::fs::File::create(&stdout).with_context(|| format!("creating {}", stdout.display()))?;
     let mut cmd = std::process::Command::new(exe);
     cmd.arg("run")
         .arg(scene)
@@ -259,8 +284,14 @@ fn run_one(exe: &Path, v: &Variant, scene: &Path, out: &Path) -> Result<Row> {
         .arg("--no-record")
         .arg("--transport")
         .arg(v.transport.as_str());
+    if let Some(t) = v.timeout_s {
+        cmd.arg("--timeout").arg(t.to_string());
+    }
+    if let Some(n) = v.threads {
+        cmd.env("RAYON_NUM_THREADS", n.to_string());
+    }
     cmd.stdin(std::process::Stdio::null())
-        .stdout(std::process::Stdio::null())
+        .stdout(stdout_file)
         .stderr(log_file);
     let t0 = Instant::now();
     let child = cmd
@@ -279,6 +310,7 @@ fn run_one(exe: &Path, v: &Variant, scene: &Path, out: &Path) -> Result<Row> {
         peak_mb: peak_kb / 1024.0,
         result,
         errors: None,
+        errors_base: None,
     })
 }
 

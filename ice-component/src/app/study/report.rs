@@ -54,7 +54,7 @@ pub fn machine() -> String {
 }
 
 /// The columns of the CSV, with their units.
-pub const CSV_COLUMNS: [&str; 18] = [
+pub const CSV_COLUMNS: [&str; 22] = [
     "name",
     "axis",
     "value",
@@ -73,6 +73,10 @@ pub const CSV_COLUMNS: [&str; 18] = [
     "mass_residual_rel",
     "energy_residual_w_m2",
     "error",
+    "nh_l2_vs_base_m",
+    "ice_area_rel_vs_base",
+    "station_h_vs_base_m",
+    "station_ts_vs_base_k",
 ];
 
 fn num(x: f64) -> String {
@@ -124,10 +128,20 @@ pub fn csv(rows: &[Row]) -> String {
                     num(o.energy_residual),
                     String::new(),
                 ]);
+                let b = r.errors_base;
+                let g =
+                    |f: fn(&super::Errors) -> f64| b.as_ref().map_or(String::new(), |e| num(f(e)));
+                cells.extend([
+                    g(|e| e.nh_l2),
+                    g(|e| e.area_rel),
+                    g(|e| e.station_h),
+                    g(|e| e.station_ts),
+                ]);
             }
             Err(e) => {
                 cells.extend(std::iter::repeat_n(String::new(), 10));
                 cells.push(e.clone());
+                cells.extend(std::iter::repeat_n(String::new(), 4));
             }
         }
         s += &cells
@@ -209,6 +223,32 @@ pub fn markdown(h: &Header, rows: &[Row]) -> String {
                     e.replace('|', "/")
                 );
             }
+        }
+    }
+    if rows.iter().any(|r| r.errors_base.is_some()) {
+        s += "\nEach axis's own effect: the same errors against the run named `base` (the scene \
+              as it is), so a change is not hidden behind the base's own distance from the \
+              reference:\n\n";
+        s += "| run | axis | value | N h L2 m | area | station h m | station Ts K |\n";
+        s += "|---|---|---|---:|---:|---:|---:|\n";
+        for r in rows {
+            let Some(e) = &r.errors_base else { continue };
+            let v = &r.variant;
+            let label = if v.axis == "transport" {
+                v.transport.as_str().to_owned()
+            } else {
+                v.label.clone()
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {} | {label} | {:.2e} | {:+.2} % | {:.2e} | {:.2e} |",
+                v.name,
+                v.axis,
+                e.nh_l2,
+                100.0 * e.area_rel,
+                e.station_h,
+                e.station_ts
+            );
         }
     }
     let front = pareto(rows);
