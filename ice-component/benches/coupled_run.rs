@@ -10,19 +10,13 @@
 use std::process::Command;
 use std::time::Instant;
 
+use ice_component::app::coupled_run::{breakdown_seconds, line};
+
 const SEAICE: &str = env!("CARGO_BIN_EXE_seaice");
 
-/// The seconds on the breakdown line of the ice's output that starts with `name`.
+/// The seconds on the breakdown line of the ice's output named `name` (NaN if absent).
 fn seconds(text: &str, name: &str) -> f64 {
-    text.lines()
-        .find(|l| l.trim_start().starts_with(name))
-        .and_then(|l| {
-            l.trim_start()[name.len()..]
-                .split_whitespace()
-                .next()
-                .and_then(|v| v.parse().ok())
-        })
-        .unwrap_or(f64::NAN)
+    breakdown_seconds(text, name).unwrap_or(f64::NAN)
 }
 
 /// Peak resident set of the largest waited-for descendant so far, MB.
@@ -60,22 +54,21 @@ fn main() {
             let text = String::from_utf8_lossy(&o.stdout).into_owned()
                 + &String::from_utf8_lossy(&o.stderr);
             assert!(o.status.success(), "{t}: {text}");
-            let encode = seconds(&text, "coupling: encode");
-            let transport = seconds(&text, "coupling: transport (send + take)");
-            let wait = seconds(&text, "coupling: wait for the peers");
-            let decode = seconds(&text, "coupling: decode");
-            let checks = seconds(&text, "coupling: peer liveness and message checks");
+            let encode = seconds(&text, line::COUPLING[0]);
+            let transport = seconds(&text, line::COUPLING[1]);
+            let wait = seconds(&text, line::COUPLING[2]);
+            let decode = seconds(&text, line::COUPLING[3]);
+            let checks = seconds(&text, line::COUPLING[4]);
             let coupling = encode + transport + wait + decode + checks;
             println!(
                 "| {t} | {r} | {wall:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {encode:.4} | {transport:.4} | {wait:.4} | {decode:.4} | {checks:.4} | {:.2} % | {:.2} | {:.0} |",
                 48.0 / wall,
-                seconds(&text, "dynamics (SPH)"),
-                seconds(&text, "thermodynamics (columns)"),
-                seconds(&text, "new ice"),
-                seconds(&text, "regridding"),
+                seconds(&text, line::DYNAMICS),
+                seconds(&text, line::THERMODYNAMICS),
+                seconds(&text, line::NEW_ICE),
+                seconds(&text, line::REGRIDDING),
                 100.0 * coupling / wall,
-                seconds(&text, "output: snapshots during the run")
-                    + seconds(&text, "output: files at the end (NetCDF, figures)"),
+                seconds(&text, line::SNAPSHOTS) + seconds(&text, line::FILES),
                 peak_rss_mb()
             );
             let _ = std::fs::remove_dir_all(&out);

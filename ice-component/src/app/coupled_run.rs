@@ -648,6 +648,46 @@ fn secs(d: Duration) -> f64 {
     d.as_secs_f64()
 }
 
+/// The line names of the closing time breakdown, as [`report`] prints them and the studies
+/// and benchmarks read them back ([`breakdown_seconds`]).
+pub mod line {
+    /// The SPH dynamics (its stages follow, indented: [`stage`]).
+    pub const DYNAMICS: &str = "dynamics (SPH)";
+    /// The column thermodynamics.
+    pub const THERMODYNAMICS: &str = "thermodynamics (columns)";
+    /// New ice.
+    pub const NEW_ICE: &str = "new ice";
+    /// Regridding between the particles and the peers' grids.
+    pub const REGRIDDING: &str = "regridding";
+    /// The coupling's parts: encode, transport, wait, decode, liveness and checks.
+    pub const COUPLING: [&str; 5] = [
+        "coupling: encode",
+        "coupling: transport (send + take)",
+        "coupling: wait for the peers",
+        "coupling: decode",
+        "coupling: peer liveness and message checks",
+    ];
+    /// Snapshots written during the run.
+    pub const SNAPSHOTS: &str = "output: snapshots during the run";
+    /// The files written at the end.
+    pub const FILES: &str = "output: files at the end (NetCDF, figures)";
+    /// The rest of the wall time.
+    pub const OTHER: &str = "other (start-up, handshakes)";
+
+    /// The line of one SPH stage ([`crate::pipeline::STAGE_NAMES`]).
+    pub fn stage(name: &str) -> String {
+        format!("dynamics: {name}")
+    }
+}
+
+/// The seconds on the breakdown line of `text` named `name` (the first number after it).
+pub fn breakdown_seconds(text: &str, name: &str) -> Option<f64> {
+    text.lines()
+        .map(str::trim_start)
+        .find(|l| l.starts_with(name))
+        .and_then(|l| l[name.len()..].split_whitespace().next()?.parse().ok())
+}
+
 /// Prints the time breakdown and the budgets.
 fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_s: f64) {
     let t = &s.times;
@@ -657,20 +697,17 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
     let coupling = secs(calls);
     let pct = |x: f64| 100.0 * x / wall.max(1e-9);
     let rows = [
-        ("dynamics (SPH)", secs(m.dynamics)),
-        ("thermodynamics (columns)", secs(m.thermodynamics)),
-        ("new ice", secs(m.new_ice)),
-        ("regridding", secs(t.regrid)),
-        ("coupling: encode", secs(w.encode)),
-        ("coupling: transport (send + take)", secs(w.transport())),
-        ("coupling: wait for the peers", secs(w.wait)),
-        ("coupling: decode", secs(w.decode)),
-        (
-            "coupling: peer liveness and message checks",
-            secs(calls - w.total()),
-        ),
-        ("output: snapshots during the run", secs(t.output)),
-        ("output: files at the end (NetCDF, figures)", out_s),
+        (line::DYNAMICS, secs(m.dynamics)),
+        (line::THERMODYNAMICS, secs(m.thermodynamics)),
+        (line::NEW_ICE, secs(m.new_ice)),
+        (line::REGRIDDING, secs(t.regrid)),
+        (line::COUPLING[0], secs(w.encode)),
+        (line::COUPLING[1], secs(w.transport())),
+        (line::COUPLING[2], secs(w.wait)),
+        (line::COUPLING[3], secs(w.decode)),
+        (line::COUPLING[4], secs(calls - w.total())),
+        (line::SNAPSHOTS, secs(t.output)),
+        (line::FILES, out_s),
     ];
     println!(
         "ice: {} coupling steps with {} in {wall:.2} s wall ({:.1} model h per wall s)",
@@ -681,14 +718,16 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
     println!("time breakdown:");
     for (name, v) in rows {
         println!("  {name:<46} {v:9.4} s  {:5.1} %", pct(v));
-        if name == "dynamics (SPH)" && v > 0.0 {
-            // Its stages, as the pipeline times them (their sum is inside the line above).
-            for (stage, d) in crate::pipeline::STAGE_NAMES
+        if name == line::DYNAMICS && v > 0.0 {
+            // Its stages, as the pipeline times them (their sum is inside the line above);
+            // the first, the neighbours, with the rebuilds of the pair list.
+            for (k, (stage, d)) in crate::pipeline::STAGE_NAMES
                 .iter()
                 .zip(model.dynamics.stage_times)
+                .enumerate()
             {
-                let label = format!("dynamics: {stage}");
-                let note = if stage.starts_with("neighbours") {
+                let label = line::stage(stage);
+                let note = if k == 0 {
                     format!("  ({} rebuilds)", model.dynamics.rebuilds())
                 } else {
                     String::new()
@@ -704,7 +743,7 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
     let accounted: f64 = rows.iter().map(|r| r.1).sum();
     println!(
         "  {:<46} {:9.4} s  {:5.1} %",
-        "other (start-up, handshakes)",
+        line::OTHER,
         (wall - accounted).max(0.0),
         pct((wall - accounted).max(0.0))
     );

@@ -198,11 +198,7 @@ pub fn run_study(o: &StudyOptions) -> Result<Vec<Row>> {
         variants.retain(|v| v.axis == "reference" || o.only.iter().any(|s| v.name.contains(s)));
     }
     let mut rows = run_variants(o, &p, variants)?;
-    let reference = rows
-        .iter()
-        .find(|r| r.variant.axis == "reference")
-        .and_then(|r| r.result.as_ref().ok())
-        .cloned();
+    let reference = outcome_of(&rows, "reference");
     if let Some(reference) = &reference {
         for r in &mut rows {
             if let Ok(out) = &r.result {
@@ -213,11 +209,7 @@ pub fn run_study(o: &StudyOptions) -> Result<Vec<Row>> {
             }
         }
     }
-    let base = rows
-        .iter()
-        .find(|r| r.variant.axis == "base")
-        .and_then(|r| r.result.as_ref().ok())
-        .cloned();
+    let base = outcome_of(&rows, "base");
     if let Some(base) = &base {
         for r in &mut rows {
             if matches!(r.variant.axis, "base" | "reference") {
@@ -244,6 +236,14 @@ pub fn run_study(o: &StudyOptions) -> Result<Vec<Row>> {
         );
     }
     Ok(rows)
+}
+
+/// What the run on `axis` gave, if it ran and finished.
+fn outcome_of(rows: &[Row], axis: &str) -> Option<Outcome> {
+    rows.iter()
+        .find(|r| r.variant.axis == axis)
+        .and_then(|r| r.result.as_ref().ok())
+        .cloned()
 }
 
 /// The row of a run an earlier study made in `dir` from the same scene text, if it finished.

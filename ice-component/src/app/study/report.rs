@@ -96,6 +96,14 @@ pub(crate) fn csv_cell(s: &str) -> String {
     }
 }
 
+/// The CSV cells of the errors `pick` takes from `e` (empty cells without errors).
+fn error_cells<const N: usize>(
+    e: Option<&super::Errors>,
+    pick: [fn(&super::Errors) -> f64; N],
+) -> [String; N] {
+    pick.map(|f| e.map_or(String::new(), |e| num(f(e))))
+}
+
 /// The CSV text.
 pub fn csv(rows: &[Row]) -> String {
     let mut s = CSV_COLUMNS.join(",") + "\n";
@@ -114,29 +122,27 @@ pub fn csv(rows: &[Row]) -> String {
             Ok(o) => {
                 cells.push(o.substeps.to_string());
                 cells.push(o.particles.to_string());
-                let e = r.errors;
-                let g =
-                    |f: fn(&super::Errors) -> f64| e.as_ref().map_or(String::new(), |e| num(f(e)));
-                cells.extend([
-                    g(|e| e.nh_l2),
-                    g(|e| e.nh_max),
-                    g(|e| e.area_rel),
-                    g(|e| e.edge_km),
-                    g(|e| e.station_h),
-                    g(|e| e.station_ts),
-                    num(o.mass_residual),
-                    num(o.energy_residual),
-                    String::new(),
-                ]);
-                let b = r.errors_base;
-                let g =
-                    |f: fn(&super::Errors) -> f64| b.as_ref().map_or(String::new(), |e| num(f(e)));
-                cells.extend([
-                    g(|e| e.nh_l2),
-                    g(|e| e.area_rel),
-                    g(|e| e.station_h),
-                    g(|e| e.station_ts),
-                ]);
+                cells.extend(error_cells(
+                    r.errors.as_ref(),
+                    [
+                        |e| e.nh_l2,
+                        |e| e.nh_max,
+                        |e| e.area_rel,
+                        |e| e.edge_km,
+                        |e| e.station_h,
+                        |e| e.station_ts,
+                    ],
+                ));
+                cells.extend([num(o.mass_residual), num(o.energy_residual), String::new()]);
+                cells.extend(error_cells(
+                    r.errors_base.as_ref(),
+                    [
+                        |e| e.nh_l2,
+                        |e| e.area_rel,
+                        |e| e.station_h,
+                        |e| e.station_ts,
+                    ],
+                ));
             }
             Err(e) => {
                 cells.extend(std::iter::repeat_n(String::new(), 10));
@@ -152,6 +158,15 @@ pub fn csv(rows: &[Row]) -> String {
         s.push('\n');
     }
     s
+}
+
+/// A run's value on its axis as the tables show it (the transport's name for a transport run).
+fn shown_value(v: &super::Variant) -> String {
+    if v.axis == "transport" {
+        v.transport.as_str().to_owned()
+    } else {
+        v.label.clone()
+    }
 }
 
 /// The Markdown table.
@@ -177,11 +192,7 @@ pub fn markdown(h: &Header, rows: &[Row]) -> String {
     s += "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for r in rows {
         let v = &r.variant;
-        let label = if v.axis == "transport" {
-            v.transport.as_str().to_owned()
-        } else {
-            v.label.clone()
-        };
+        let label = shown_value(v);
         match &r.result {
             Ok(o) => {
                 let e = r.errors;
@@ -234,11 +245,7 @@ pub fn markdown(h: &Header, rows: &[Row]) -> String {
         for r in rows {
             let Some(e) = &r.errors_base else { continue };
             let v = &r.variant;
-            let label = if v.axis == "transport" {
-                v.transport.as_str().to_owned()
-            } else {
-                v.label.clone()
-            };
+            let label = shown_value(v);
             let _ = writeln!(
                 s,
                 "| {} | {} | {label} | {:.2e} | {:+.2} % | {:.2e} | {:.2e} |",

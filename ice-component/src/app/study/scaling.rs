@@ -24,6 +24,7 @@ use plotters::prelude::*;
 
 use super::matrix::{Variant, f, variant};
 use super::{Row, StudyOptions};
+use crate::app::coupled_run::{breakdown_seconds, line};
 
 /// Particle spacings of the full study, m (≈ 10³, 4×10³, 1.1×10⁴, 2.5×10⁴, 10⁵, 4×10⁵, 10⁶
 /// particles over the Bohai).
@@ -38,25 +39,16 @@ pub const TWO_THREADS_ONLY_BELOW_M: f64 = 400.0;
 /// The domain's margin inside the mask, degrees.
 const INSET_DEG: f64 = 0.1;
 
-/// The stages of the ice's closing breakdown (its line names), in its order; the coupling's
-/// five lines are summed into one.
+/// The stages of the ice's closing breakdown (its line names), in its order; "coupling" sums
+/// the coupling's five lines.
 pub const STAGES: [&str; 6] = [
-    "dynamics (SPH)",
-    "thermodynamics (columns)",
-    "new ice",
-    "regridding",
+    line::DYNAMICS,
+    line::THERMODYNAMICS,
+    line::NEW_ICE,
+    line::REGRIDDING,
     "coupling",
-    "output: snapshots during the run",
+    line::SNAPSHOTS,
 ];
-const COUPLING_LINES: [&str; 5] = [
-    "coupling: encode",
-    "coupling: transport (send + take)",
-    "coupling: wait for the peers",
-    "coupling: decode",
-    "coupling: peer liveness and message checks",
-];
-const OTHER_LINE: &str = "other (start-up, handshakes)";
-const FILES_LINE: &str = "output: files at the end (NetCDF, figures)";
 
 /// One measured size and thread count.
 #[derive(Clone, Debug)]
@@ -102,32 +94,27 @@ impl Scale {
     }
 }
 
-/// The seconds on the breakdown line of `text` that starts with `name`.
-pub fn seconds(text: &str, name: &str) -> Option<f64> {
-    text.lines()
-        .map(str::trim_start)
-        .find(|l| l.starts_with(name))
-        .and_then(|l| l[name.len()..].split_whitespace().next()?.parse().ok())
+/// The seconds of the breakdown line `name`, or which line is missing.
+fn seconds(text: &str, name: &str) -> Result<f64, String> {
+    breakdown_seconds(text, name)
+        .ok_or_else(|| format!("no \"{name}\" line in the run's breakdown"))
 }
 
 /// The stage seconds, the start-up and the files at the end of a finished run's standard
 /// output.
 pub fn breakdown(text: &str) -> Result<([f64; STAGES.len()], f64, f64), String> {
-    let get = |name: &str| {
-        seconds(text, name).ok_or_else(|| format!("no \"{name}\" line in the run's breakdown"))
-    };
     let mut s = [0.0; STAGES.len()];
     for (k, name) in STAGES.iter().enumerate() {
         s[k] = if *name == "coupling" {
-            COUPLING_LINES
+            line::COUPLING
                 .iter()
-                .map(|l| get(l))
+                .map(|l| seconds(text, l))
                 .sum::<Result<f64, String>>()?
         } else {
-            get(name)?
+            seconds(text, name)?
         };
     }
-    Ok((s, get(OTHER_LINE)?, get(FILES_LINE)?))
+    Ok((s, seconds(text, line::OTHER)?, seconds(text, line::FILES)?))
 }
 
 /// The SPH stages' seconds (the breakdown's `dynamics: …` lines) and the neighbour-list
@@ -137,14 +124,13 @@ pub fn sph_breakdown(
 ) -> Result<([f64; crate::pipeline::STAGE_NAMES.len()], Option<u64>), String> {
     let mut s = [0.0; crate::pipeline::STAGE_NAMES.len()];
     for (k, name) in crate::pipeline::STAGE_NAMES.iter().enumerate() {
-        let line = format!("dynamics: {name}");
-        s[k] = seconds(text, &line)
-            .ok_or_else(|| format!("no \"{line}\" line in the run's breakdown"))?;
+        s[k] = seconds(text, &line::stage(name))?;
     }
+    let neighbours = line::stage(crate::pipeline::STAGE_NAMES[0]);
     let rebuilds = text
         .lines()
         .map(str::trim_start)
-        .find(|l| l.starts_with("dynamics: neighbours"))
+        .find(|l| l.starts_with(&neighbours))
         .and_then(|l| {
             l.rsplit_once('(')?
                 .1
@@ -186,21 +172,13 @@ fn size(spacing: f64, threads: usize, model_s: f64, lattice: [f64; 4]) -> Varian
 }
 
 /// The mask's extent (the centres of its edge cells), degrees: the synthetic domain.
-fn mask_extent(base: &toml::Table) -> Result<[f64; 4]> {
-    let mask = base
-        .get("domain")
-        .and_then(|d| d.get("mask"))
-        .and_then(toml::Value::as_str)
-        .context("the scene names no [domain] mask")?;
-    let g = crate::scene::grid_file::read_grid(Path::new(mask))
-        .map_err(|e| anyhow::anyhow!("{mask}: {e}"))?;
-    let (lon0, lat0, dlon, dlat) = (g.lon0, g.lat0, g.dlon, g.dlat);
-    Ok([
-        lon0,
-        lon0 + dlon * (g.nx - 1) as f64,
-        lat0,
-        lat0 + dlat * (g.ny - 1) as f64,
-    ])
+fn mask_extent(g: &crate::scene::grid_file::LonLatGrid) -> [f64; 4] {
+    [
+        g.lon0,
+        g.lon0 + g.dlon * (g.nx - 1) as f64,
+        g.lat0,
+        g.lat0 + g.dlat * (g.ny - 1) as f64,
+    ]
 }
 
 /// Runs the scaling study; writes `scaling.md`, `scaling.csv` and `scaling.png` into `out`.
@@ -209,25 +187,27 @@ pub fn run_scaling(o: &StudyOptions) -> Result<Vec<Scale>> {
     let model_s = o
         .hours
         .map_or(p.scene.coupling_interval_s, |h| h as f64 * 3600.0);
-    let lattice = mask_extent(&p.base)?;
+    let lattice = mask_extent(&p.scene.mask);
     let spacings: &[f64] = if o.quick { &QUICK_SPACINGS } else { &SPACINGS };
-    let mut variants = Vec::new();
-    for &sp in spacings {
-        for t in THREADS {
-            // 10⁶ particles on one thread would take half an hour per model hour: that size
-            // runs on two only (the 1-against-2 comparison is every smaller size's).
-            if t == 1 && sp < TWO_THREADS_ONLY_BELOW_M {
-                continue;
-            }
-            variants.push(size(sp, t, model_s, lattice));
-        }
-    }
-    // The study's hours are this study's own (one interval): none is imposed on the variants.
-    let p = super::Prepared { hours: None, ..p };
+    // 10⁶ particles on one thread would take half an hour per model hour: that size runs on
+    // two only (the 1-against-2 comparison is every smaller size's).
+    let plan: Vec<(f64, usize)> = spacings
+        .iter()
+        .flat_map(|&sp| THREADS.map(|t| (sp, t)))
+        .filter(|&(sp, t)| t != 1 || sp >= TWO_THREADS_ONLY_BELOW_M)
+        .collect();
+    let variants = plan
+        .iter()
+        .map(|&(sp, t)| size(sp, t, model_s, lattice))
+        .collect();
+    // Each variant sets its own duration, over whatever hours `prepare` chose.
     let rows = super::run_variants(o, &p, variants)?;
     let mut scales = Vec::new();
-    for r in &rows {
-        scales.push(scale(o, r, model_s).with_context(|| format!("run {}", r.variant.name))?);
+    for (r, &(spacing_m, threads)) in rows.iter().zip(&plan) {
+        scales.push(
+            scale(o, r, spacing_m, threads, model_s)
+                .with_context(|| format!("run {}", r.variant.name))?,
+        );
     }
     let md = markdown(&p.scene_path, lattice, p.scene.coupling_interval_s, &scales);
     let path = o.out.join("scaling.md");
@@ -244,7 +224,7 @@ pub fn run_scaling(o: &StudyOptions) -> Result<Vec<Scale>> {
 }
 
 /// The measured size of a finished run (a run that stopped is an error: every size must run).
-fn scale(o: &StudyOptions, r: &Row, model_s: f64) -> Result<Scale> {
+fn scale(o: &StudyOptions, r: &Row, spacing_m: f64, threads: usize, model_s: f64) -> Result<Scale> {
     let out = match &r.result {
         Ok(out) => out,
         Err(e) => bail!("stopped: {e}"),
@@ -256,16 +236,9 @@ fn scale(o: &StudyOptions, r: &Row, model_s: f64) -> Result<Scale> {
         breakdown(&text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
     let (sph, rebuilds) =
         sph_breakdown(&text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
-    let spacing_m = r
-        .variant
-        .sets
-        .iter()
-        .find(|(k, _)| *k == "ice.spacing_m")
-        .and_then(|(_, v)| v.as_ref()?.as_float())
-        .context("a scaling run without a spacing")?;
     Ok(Scale {
         spacing_m,
-        threads: r.variant.threads.unwrap_or(0),
+        threads,
         particles: out.particles,
         substeps: out.substeps,
         model_s,

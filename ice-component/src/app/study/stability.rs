@@ -256,10 +256,12 @@ pub fn run_stability(o: &StudyOptions) -> Result<Vec<Row>> {
         let mut steps = ladder(limit);
         if o.quick {
             steps.truncate(3);
+        } else if let Some(&last) = steps.last() {
+            // Past 8 × the limit up to the coupling interval; the ladder stops at the first
+            // step that fails, so these run only if every factor up to 8 ended finite.
+            steps.extend(beyond(last));
         }
-        let mut k = 0;
-        while k < steps.len() {
-            let dt = steps[k];
+        for dt in steps {
             let r = super::run_variants(o, &p, vec![rung(sp, dt)])?;
             let failed = r[0].result.is_err();
             mine.push(rows.len());
@@ -267,12 +269,6 @@ pub fn run_stability(o: &StudyOptions) -> Result<Vec<Row>> {
             if failed {
                 break;
             }
-            // Every factor up to 8 ended finite: go on until a step fails or the step
-            // reaches the coupling interval (the full study only).
-            if k + 1 == steps.len() && !o.quick {
-                steps.extend(beyond(dt));
-            }
-            k += 1;
         }
         ladder_rows.push((sp, name, limit, mine));
     }
