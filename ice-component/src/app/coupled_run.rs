@@ -678,14 +678,39 @@ pub mod line {
     pub fn stage(name: &str) -> String {
         format!("dynamics: {name}")
     }
+
+    /// What ends the neighbours' stage line: the rebuilds of the pair list.
+    pub fn rebuilds_note(n: usize) -> String {
+        format!("  ({n} rebuilds)")
+    }
+}
+
+/// The breakdown line of `text` named `name`, after the name.
+fn breakdown_line<'a>(text: &'a str, name: &str) -> Option<&'a str> {
+    text.lines()
+        .map(str::trim_start)
+        .find(|l| l.starts_with(name))
+        .map(|l| &l[name.len()..])
 }
 
 /// The seconds on the breakdown line of `text` named `name` (the first number after it).
 pub fn breakdown_seconds(text: &str, name: &str) -> Option<f64> {
-    text.lines()
-        .map(str::trim_start)
-        .find(|l| l.starts_with(name))
-        .and_then(|l| l[name.len()..].split_whitespace().next()?.parse().ok())
+    breakdown_line(text, name)?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// The neighbour-list rebuilds the breakdown's neighbours line gives ([`line::rebuilds_note`]),
+/// if it does.
+pub fn breakdown_rebuilds(text: &str) -> Option<u64> {
+    breakdown_line(text, &line::stage(crate::pipeline::STAGE_NAMES[0]))?
+        .rsplit_once('(')?
+        .1
+        .strip_suffix(" rebuilds)")?
+        .parse()
+        .ok()
 }
 
 /// Prints the time breakdown and the budgets.
@@ -728,7 +753,7 @@ fn report(o: &Outputs<'_>, model: &IceModel, s: &CoupledSummary, wall: f64, out_
             {
                 let label = line::stage(stage);
                 let note = if k == 0 {
-                    format!("  ({} rebuilds)", model.dynamics.rebuilds())
+                    line::rebuilds_note(model.dynamics.rebuilds())
                 } else {
                     String::new()
                 };

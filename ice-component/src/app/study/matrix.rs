@@ -220,13 +220,13 @@ fn preset_clears() -> Vec<Set> {
 
 fn transport(t: Backend) -> Variant {
     Variant {
-        name: format!("transport-{}", t.as_str()),
-        axis: "transport",
-        label: t.as_str().into(),
-        sets: vec![],
         transport: t,
-        threads: None,
-        timeout_s: None,
+        ..variant(
+            "transport",
+            format!("transport-{}", t.as_str()),
+            t.as_str().into(),
+            vec![],
+        )
     }
 }
 

@@ -110,6 +110,12 @@ pub(crate) fn prepare(o: &StudyOptions, quick_hours: u64) -> Result<Prepared> {
     })
 }
 
+/// The folder of the run named `name` in the study folder `out`: its scene, outputs, `run.log`
+/// and `run.out`.
+pub(crate) fn run_dir(out: &Path, name: &str) -> PathBuf {
+    out.join("runs").join(name)
+}
+
 /// Runs each variant (or takes it from an earlier run with `--resume`), one after the other.
 pub(crate) fn run_variants(
     o: &StudyOptions,
@@ -127,7 +133,7 @@ pub(crate) fn run_variants(
             v.axis,
             v.label
         );
-        let dir = o.out.join("runs").join(&v.name);
+        let dir = run_dir(&o.out, &v.name);
         let scene_file = dir.join("scene.toml");
         let mut table = p.base.clone();
         // No checkpoints: they are not what is studied and would cost disk.
@@ -232,7 +238,7 @@ pub fn run_study(o: &StudyOptions) -> Result<Vec<Row>> {
     if reference.is_none() {
         bail!(
             "the reference run failed (see {}); no errors could be computed",
-            o.out.join("runs/reference/run.log").display()
+            run_dir(&o.out, "reference").join("run.log").display()
         );
     }
     Ok(rows)

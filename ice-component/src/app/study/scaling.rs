@@ -24,7 +24,7 @@ use plotters::prelude::*;
 
 use super::matrix::{Variant, f, variant};
 use super::{Row, StudyOptions};
-use crate::app::coupled_run::{breakdown_seconds, line};
+use crate::app::coupled_run::{breakdown_rebuilds, breakdown_seconds, line};
 
 /// Particle spacings of the full study, m (≈ 10³, 4×10³, 1.1×10⁴, 2.5×10⁴, 10⁵, 4×10⁵, 10⁶
 /// particles over the Bohai).
@@ -126,19 +126,7 @@ pub fn sph_breakdown(
     for (k, name) in crate::pipeline::STAGE_NAMES.iter().enumerate() {
         s[k] = seconds(text, &line::stage(name))?;
     }
-    let neighbours = line::stage(crate::pipeline::STAGE_NAMES[0]);
-    let rebuilds = text
-        .lines()
-        .map(str::trim_start)
-        .find(|l| l.starts_with(&neighbours))
-        .and_then(|l| {
-            l.rsplit_once('(')?
-                .1
-                .strip_suffix(" rebuilds)")?
-                .parse()
-                .ok()
-        });
-    Ok((s, rebuilds))
+    Ok((s, breakdown_rebuilds(text)))
 }
 
 fn run_name(spacing: f64, threads: usize) -> String {
@@ -229,7 +217,7 @@ fn scale(o: &StudyOptions, r: &Row, spacing_m: f64, threads: usize, model_s: f64
         Ok(out) => out,
         Err(e) => bail!("stopped: {e}"),
     };
-    let file = o.out.join("runs").join(&r.variant.name).join("run.out");
+    let file = super::run_dir(&o.out, &r.variant.name).join("run.out");
     let text =
         std::fs::read_to_string(&file).with_context(|| format!("reading {}", file.display()))?;
     let (stages, startup_s, files_s) =
