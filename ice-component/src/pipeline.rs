@@ -37,6 +37,7 @@ use crate::dynamics::rheology;
 use crate::dynamics::timestep::{Limits, limits};
 use crate::dynamics::wall::{self, CoastWall};
 use crate::sph::density::{self, DensityParams, DensityScratch};
+use crate::sph::interpolate::{Grid2, Gridded, project_with_coast};
 use crate::sph::kernel::{Gaussian, WendlandC2};
 use crate::sph::neighbours::{Drift, PairState};
 use crate::sph::{Kernel, KernelChoice, PairList, Particles, sweep};
@@ -429,6 +430,34 @@ impl Dynamics {
             KernelChoice::Gaussian { cutoff } => fill(w, mask, &Gaussian::new(cutoff), p, f, g),
             KernelChoice::WendlandC2 => fill(w, mask, &WendlandC2, p, f, g),
         }
+    }
+
+    /// The ice's share of a kernel of smoothing length `h` centred on (x, y), for the gridded
+    /// output: 1 − min(Γ, [`wall::GAMMA_MAX`]) at a sea point whose kernel reaches land, with
+    /// the coast as a wall; 1 without the wall (the model's own density is then truncated too)
+    /// and on land (a land node is left as summed).
+    pub fn ice_share_at(&self, x: f64, y: f64, h: f64) -> f64 {
+        match (&self.wall, self.domain.mask.as_ref()) {
+            (Some(w), Some(mask)) if !self.domain.is_land(x, y) => wall::ice_share(
+                w.land_under_kernel(mask, self.kernel.as_ref(), x, y, h)
+                    .fraction,
+            ),
+            _ => 1.0,
+        }
+    }
+
+    /// Projects `p` onto `grid` for output ([`project_with_coast`]): with the coast as a wall,
+    /// M and N at a sea node near a coast count the land under its kernel as the model's density
+    /// does, so a uniform cover reads uniform up to the coast.
+    pub fn project(&self, p: &Particles, grid: Grid2, min_cover: f64) -> Gridded {
+        project_with_coast(
+            p,
+            self.kernel.as_ref(),
+            grid,
+            min_cover,
+            self.params.n_max,
+            &|x, y, h| self.ice_share_at(x, y, h),
+        )
     }
 
     /// Stage 2b: mass density, concentration and thickness, smoothing length, particle volumes.

@@ -469,3 +469,77 @@ fn a_stress_gradient_along_a_coast_is_felt_in_full() {
         );
     }
 }
+
+/// The gridded output next to a straight coast (land south of y = 0): a uniform lattice (500 m,
+/// h = 1 km) whose first row is half a spacing from the coast, so the land's mirror image of
+/// the ice continues the lattice. At every sea node from the coastline to 6 km out, M and N
+/// come back uniform within 1.5 %: the land fraction's quadrature is within 0.005 of the
+/// kernel (`wall.rs`), ≤ 0.8 % of the ice's share 1 − Γ ≥ 0.64 at the nodes off the
+/// coastline, and the lattice's rows sample the kernel cut by the coast with the midpoint
+/// rule's error, (Δ²/24) of its slope there, ≈ 0.5 % at Δ = h/2 (measured worst: 0.46 %, at
+/// 500 m). Summed without the coast (`project`), the node half a smoothing length out reads
+/// a quarter short (Γ = ½ erfc(½) = 0.24), which the test checks too; land nodes are left as
+/// summed. The particles' volumes m/M are the model's, from its density stage.
+#[test]
+fn the_gridded_cover_is_uniform_up_to_a_coast() {
+    use ice_component::sph::interpolate::{Grid2, project};
+    let params = DynParams::default();
+    let c = 250.0;
+    let domain = common::mask_domain((-5000.0, -5000.0), c, (200, 80), |_, y| y < 0.0);
+    let (nx, ny, d, h, n) = (80usize, 36usize, 500.0, 0.2, 0.95);
+    let mut parts =
+        Particles::seed_lattice(0.5 * d, 0.5 * d, nx, ny, d, 2.0, params.rho_ice, &|_, _| {
+            Some((h, n))
+        });
+    initialise(&mut parts, params.kernel.build().as_ref());
+    let mut dynamics = Dynamics::new(params.clone(), domain).unwrap();
+    // The model's own density, with the land's share: the particle volumes m/M the
+    // interpolation weighs by.
+    dynamics.neighbours(&parts);
+    dynamics.coast(&parts);
+    dynamics.density(&mut parts);
+    let grid = Grid2 {
+        x0: 15_000.0,
+        y0: -1000.0,
+        dx: 1300.0,
+        dy: 250.0,
+        nx: 8,
+        ny: 29,
+    };
+    let g = dynamics.project(&parts, grid, 0.05);
+    let raw = project(&parts, dynamics.kernel.as_ref(), grid, 0.05, params.n_max);
+    let (mut sea, mut worst) = (0, 0.0_f64);
+    for j in 0..grid.ny {
+        for i in 0..grid.nx {
+            let q = j * grid.nx + i;
+            let (x, y) = grid.node(i, j);
+            if y < 0.0 {
+                assert_eq!(
+                    (g.mass[q], g.conc[q]),
+                    (raw.mass[q], raw.conc[q]),
+                    "land node"
+                );
+                continue;
+            }
+            sea += 1;
+            let em = g.mass[q] / (params.rho_ice * n * h) - 1.0;
+            let en = g.conc[q] / n - 1.0;
+            worst = worst.max(em.abs()).max(en.abs());
+            assert!(
+                em.abs() < 0.015 && en.abs() < 0.015,
+                "node ({x}, {y}): M off by {:.2} %, N by {:.2} %",
+                100.0 * em,
+                100.0 * en
+            );
+            if y == 500.0 {
+                let short = 1.0 - raw.conc[q] / n;
+                assert!(
+                    (short - 0.24).abs() < 0.02,
+                    "summed without the coast, N at 500 m is {short:.3} short"
+                );
+            }
+        }
+    }
+    eprintln!("{sea} sea nodes, worst relative error of M and N {worst:.2e}");
+    assert_eq!(sea, 8 * 25);
+}

@@ -7,7 +7,7 @@ use crate::pipeline::{DynError, Dynamics};
 use crate::scene::dynamics::DynScene;
 use crate::scene::time::format_utc;
 use crate::sph::Particles;
-use crate::sph::interpolate::{Gridded, project};
+use crate::sph::interpolate::Gridded;
 
 /// Relative mass-budget residual accepted after a step.
 pub const MAX_MASS_RESIDUAL: f64 = 1e-12;
@@ -110,13 +110,7 @@ fn snapshot(
 ) -> Snapshot {
     Snapshot {
         time_s,
-        gridded: project(
-            p,
-            d.kernel.as_ref(),
-            scene.grid,
-            MIN_COVER,
-            scene.params.n_max,
-        ),
+        gridded: d.project(p, scene.grid, MIN_COVER),
         particles: p.len(),
         mass: p.total_mass(),
         outflow,

@@ -11,7 +11,7 @@ use super::netcdf::{FILL, NetcdfError};
 use crate::driver::dynamics::Snapshot;
 use crate::model::IceModel;
 use crate::scene::coupled::CoupledScene;
-use crate::sph::interpolate::{project, project_values};
+use crate::sph::interpolate::project_values;
 use crate::thermo::radiation::KELVIN;
 
 /// Shepard weight below which an output node counts as ice-free.
@@ -42,7 +42,6 @@ pub fn snapshot(
     let p = &model.particles;
     let g = scene.output_grid.plane;
     let kernel = model.dynamics.kernel.as_ref();
-    let n_max = model.dynamics.params.n_max;
     let gridded = if p.is_empty() {
         crate::sph::interpolate::Gridded {
             grid: g,
@@ -53,7 +52,7 @@ pub fn snapshot(
             v: vec![None; g.nx * g.ny],
         }
     } else {
-        project(p, kernel, g, MIN_COVER, n_max)
+        model.dynamics.project(p, g, MIN_COVER)
     };
     let ts: Vec<f64> = model.columns.iter().map(|c| c.t_surface + KELVIN).collect();
     let rate: Vec<f64> = model

@@ -7,6 +7,13 @@
 //!   per cent and the sum alone could exceed N_max);
 //! - thickness and velocity as Shepard-normalised averages Σ (m_j/M_j) f_j W / Σ (m_j/M_j) W,
 //!   defined where the ice cover is (that sum ≥ `min_cover`), `None` elsewhere.
+//!
+//! Near a coast part of a node's kernel lies on land, where no particle is, and the sums of M
+//! and N miss that share: a uniform cover would read short by the land fraction Γ (a quarter at
+//! half a smoothing length from a straight coast). [`project_with_coast`] divides them by the
+//! ice's share 1 − Γ the caller gives for each node, as the model's own density does
+//! ([`crate::dynamics::wall`]: the land counts as ice in the local state); the Shepard averages
+//! need no correction.
 
 use rayon::prelude::*;
 
@@ -55,7 +62,7 @@ pub struct Gridded {
     pub v: Vec<Option<f64>>,
 }
 
-/// Projects the particles onto `grid`.
+/// Projects the particles onto `grid`, with no coast (every node's kernel wholly at sea).
 pub fn project(
     p: &Particles,
     kernel: &dyn Kernel,
@@ -63,16 +70,32 @@ pub fn project(
     min_cover: f64,
     n_max: f64,
 ) -> Gridded {
+    project_with_coast(p, kernel, grid, min_cover, n_max, &|_, _, _| 1.0)
+}
+
+/// Projects the particles onto `grid`; `ice_share(x, y, h)` is the share of a kernel of
+/// smoothing length h centred on the node (x, y) that lies at sea (1 away from land, and where
+/// the node itself is on land if the caller wants it left as summed). M and N at each node are
+/// divided by it, with h the Shepard average of the smoothing lengths of the particles that
+/// reach the node.
+pub fn project_with_coast(
+    p: &Particles,
+    kernel: &dyn Kernel,
+    grid: Grid2,
+    min_cover: f64,
+    n_max: f64,
+    ice_share: &(dyn Fn(f64, f64, f64) -> f64 + Sync),
+) -> Gridded {
     let support = kernel.support();
     let h_max = p.sml.iter().copied().fold(0.0, f64::max);
     let cells = CellList::build(&p.x, &p.y, support * h_max);
-    let rows: Vec<Vec<[f64; 6]>> = (0..grid.ny)
+    let rows: Vec<Vec<[f64; 7]>> = (0..grid.ny)
         .into_par_iter()
         .map(|j| {
             (0..grid.nx)
                 .map(|i| {
                     let (gx, gy) = grid.node(i, j);
-                    let mut acc = [0.0; 6];
+                    let mut acc = [0.0; 7];
                     if p.is_empty() {
                         return acc;
                     }
@@ -89,8 +112,16 @@ pub fn project(
                             acc[3] += vol * p.thickness[k];
                             acc[4] += vol * p.u[k];
                             acc[5] += vol * p.v[k];
+                            acc[6] += vol * p.sml[k];
                         }
                     });
+                    if acc[2] > 0.0 {
+                        let share = ice_share(gx, gy, acc[6] / acc[2]);
+                        if share < 1.0 {
+                            acc[0] /= share;
+                            acc[1] /= share;
+                        }
+                    }
                     acc
                 })
                 .collect()
