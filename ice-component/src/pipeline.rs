@@ -155,6 +155,10 @@ pub struct Dynamics {
     land_share: Vec<f64>,
     /// Its gradient ∇Γ, 1/m.
     land_gradient: Vec<[f64; 2]>,
+    /// The particles' mass densities were last summed with the land's share (the density
+    /// stage ran after [`Dynamics::coast`]); false for freshly seeded particles, whose M is
+    /// the bare sum, and in runs that never run the coast stage.
+    land_in_density: bool,
     rebuilds: usize,
     /// Drift since the pair list was built, measured by the last integration.
     drift: Option<Drift>,
@@ -199,6 +203,8 @@ pub struct DynamicsState {
     pub rebuild: bool,
     /// Particle volumes m/M, m².
     pub vol: Vec<f64>,
+    /// The particles' M carries the land's share ([`Dynamics::project`] reads it).
+    pub land_in_density: bool,
 }
 
 impl std::fmt::Debug for Dynamics {
@@ -224,6 +230,7 @@ impl Dynamics {
             wall,
             land_share: Vec::new(),
             land_gradient: Vec::new(),
+            land_in_density: false,
             params,
             domain,
             pairs: PairList::default(),
@@ -380,6 +387,7 @@ impl Dynamics {
             drift: self.drift,
             rebuild: self.rebuild,
             vol: self.vol.clone(),
+            land_in_density: self.land_in_density,
         }
     }
 
@@ -398,6 +406,7 @@ impl Dynamics {
         self.drift = s.drift;
         self.rebuild = s.rebuild;
         self.vol = s.vol;
+        self.land_in_density = s.land_in_density;
         Ok(())
     }
 
@@ -448,7 +457,10 @@ impl Dynamics {
 
     /// Projects `p` onto `grid` for output ([`project_with_coast`]): with the coast as a wall,
     /// M and N at a sea node near a coast count the land under its kernel as the model's density
-    /// does, so a uniform cover reads uniform up to the coast.
+    /// does, so a uniform cover reads uniform up to the coast (within the land fraction's cap).
+    /// N is divided only when the particles' M carries the land's share: with bare sums (freshly
+    /// seeded particles) each coastal particle's weight m/M is already too large by its own
+    /// 1/(1 − Γ), which stands in for the node's.
     pub fn project(&self, p: &Particles, grid: Grid2, min_cover: f64) -> Gridded {
         project_with_coast(
             p,
@@ -457,6 +469,7 @@ impl Dynamics {
             min_cover,
             self.params.n_max,
             &|x, y, h| self.ice_share_at(x, y, h),
+            self.land_in_density,
         )
     }
 
@@ -487,6 +500,7 @@ impl Dynamics {
             &mut self.vol,
             &mut self.density,
         );
+        self.land_in_density = !self.land_share.is_empty();
     }
 
     /// Stage 3: the time-step limits.

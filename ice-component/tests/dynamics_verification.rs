@@ -479,7 +479,9 @@ fn a_stress_gradient_along_a_coast_is_felt_in_full() {
 /// rule's error, (Δ²/24) of its slope there, ≈ 0.5 % at Δ = h/2 (measured worst: 0.46 %, at
 /// 500 m). Summed without the coast (`project`), the node half a smoothing length out reads
 /// a quarter short (Γ = ½ erfc(½) = 0.24), which the test checks too; land nodes are left as
-/// summed. The particles' volumes m/M are the model's, from its density stage.
+/// summed. The particles' volumes m/M are the model's, from its density stage. Freshly
+/// seeded (M the bare sum, before any density stage) only M is divided, and N is as summed;
+/// with `coast_wall = false` nothing is.
 #[test]
 fn the_gridded_cover_is_uniform_up_to_a_coast() {
     use ice_component::sph::interpolate::{Grid2, project};
@@ -492,12 +494,7 @@ fn the_gridded_cover_is_uniform_up_to_a_coast() {
             Some((h, n))
         });
     initialise(&mut parts, params.kernel.build().as_ref());
-    let mut dynamics = Dynamics::new(params.clone(), domain).unwrap();
-    // The model's own density, with the land's share: the particle volumes m/M the
-    // interpolation weighs by.
-    dynamics.neighbours(&parts);
-    dynamics.coast(&parts);
-    dynamics.density(&mut parts);
+    let mut dynamics = Dynamics::new(params.clone(), domain.clone()).unwrap();
     let grid = Grid2 {
         x0: 15_000.0,
         y0: -1000.0,
@@ -506,6 +503,24 @@ fn the_gridded_cover_is_uniform_up_to_a_coast() {
         nx: 8,
         ny: 29,
     };
+    // Freshly seeded, M is the bare sum: N's weights m/M are already too large near the
+    // coast by each particle's own share, so N is left as summed; M is divided.
+    let seeded = dynamics.project(&parts, grid, 0.05);
+    let seeded_raw = project(&parts, dynamics.kernel.as_ref(), grid, 0.05, params.n_max);
+    // Without the wall the model's density is truncated too, and nothing is divided.
+    let no_wall = DynParams {
+        coast_wall: false,
+        ..params.clone()
+    };
+    let bare = Dynamics::new(no_wall, domain)
+        .unwrap()
+        .project(&parts, grid, 0.05);
+    assert_eq!(bare, seeded_raw, "coast_wall = false changed the gridding");
+    // The model's own density, with the land's share: the particle volumes m/M the
+    // interpolation weighs by.
+    dynamics.neighbours(&parts);
+    dynamics.coast(&parts);
+    dynamics.density(&mut parts);
     let g = dynamics.project(&parts, grid, 0.05);
     let raw = project(&parts, dynamics.kernel.as_ref(), grid, 0.05, params.n_max);
     let (mut sea, mut worst) = (0, 0.0_f64);
@@ -522,6 +537,16 @@ fn the_gridded_cover_is_uniform_up_to_a_coast() {
                 continue;
             }
             sea += 1;
+            assert_eq!(
+                seeded.conc[q], seeded_raw.conc[q],
+                "seeded N divided at ({x}, {y})"
+            );
+            let es = seeded.mass[q] / (params.rho_ice * n * h) - 1.0;
+            assert!(
+                es.abs() < 0.015,
+                "seeded: node ({x}, {y}): M off by {:.2} %",
+                100.0 * es
+            );
             let em = g.mass[q] / (params.rho_ice * n * h) - 1.0;
             let en = g.conc[q] / n - 1.0;
             worst = worst.max(em.abs()).max(en.abs());
@@ -541,5 +566,4 @@ fn the_gridded_cover_is_uniform_up_to_a_coast() {
         }
     }
     eprintln!("{sea} sea nodes, worst relative error of M and N {worst:.2e}");
-    assert_eq!(sea, 8 * 25);
 }

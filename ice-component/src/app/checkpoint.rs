@@ -476,6 +476,7 @@ mod tests {
                     drift: None,
                     rebuild: true,
                     vol: vec![f64::from_bits(0x7ff8_0000_0000_0001)],
+                    land_in_density: true,
                 },
             },
             outputs: OutputsState {

@@ -1,5 +1,5 @@
-//! SPH interpolation of particle fields onto a regular grid (eq. 2 and 15), for output and the
-//! ice→ocean feedback:
+//! SPH interpolation of particle fields onto a regular grid (eq. 2 and 15), for output (the
+//! ice→ocean feedback is a conservative deposit instead, `coupling::regrid::Deposit`):
 //!
 //! - ice mass per unit area M(r) = Σ_j m_j W(r − r_j, h_j) (eq. 15), kg/m²;
 //! - concentration N(r) = Σ_j (m_j/M_j) N_j W (eq. 2), capped at `n_max` (where particles are
@@ -13,7 +13,8 @@
 //! half a smoothing length from a straight coast). [`project_with_coast`] divides them by the
 //! ice's share 1 − Γ the caller gives for each node, as the model's own density does
 //! ([`crate::dynamics::wall`]: the land counts as ice in the local state); the Shepard averages
-//! need no correction.
+//! need no correction. N's weights m_j/M_j take the particles' M as it is: if it is a bare sum
+//! (truncated itself), N is left undivided.
 
 use rayon::prelude::*;
 
@@ -70,14 +71,17 @@ pub fn project(
     min_cover: f64,
     n_max: f64,
 ) -> Gridded {
-    project_with_coast(p, kernel, grid, min_cover, n_max, &|_, _, _| 1.0)
+    project_with_coast(p, kernel, grid, min_cover, n_max, &|_, _, _| 1.0, false)
 }
 
 /// Projects the particles onto `grid`; `ice_share(x, y, h)` is the share of a kernel of
 /// smoothing length h centred on the node (x, y) that lies at sea (1 away from land, and where
 /// the node itself is on land if the caller wants it left as summed). M and N at each node are
 /// divided by it, with h the Shepard average of the smoothing lengths of the particles that
-/// reach the node.
+/// reach the node; N, and the weight sum that decides whether the ice covers the node, only if
+/// `volumes_have_land` (the particles' M = m/volume was summed with the land's share, as the
+/// model's density stage does; a bare sum is short near the coast by the particle's own share,
+/// which already offsets the node's).
 pub fn project_with_coast(
     p: &Particles,
     kernel: &dyn Kernel,
@@ -85,6 +89,7 @@ pub fn project_with_coast(
     min_cover: f64,
     n_max: f64,
     ice_share: &(dyn Fn(f64, f64, f64) -> f64 + Sync),
+    volumes_have_land: bool,
 ) -> Gridded {
     let support = kernel.support();
     let h_max = p.sml.iter().copied().fold(0.0, f64::max);
@@ -115,13 +120,19 @@ pub fn project_with_coast(
                             acc[6] += vol * p.sml[k];
                         }
                     });
+                    // acc[6] becomes the weight that decides the cover.
+                    let mut cover = acc[2];
                     if acc[2] > 0.0 {
                         let share = ice_share(gx, gy, acc[6] / acc[2]);
                         if share < 1.0 {
                             acc[0] /= share;
-                            acc[1] /= share;
+                            if volumes_have_land {
+                                acc[1] /= share;
+                                cover /= share;
+                            }
                         }
                     }
+                    acc[6] = cover;
                     acc
                 })
                 .collect()
@@ -138,7 +149,7 @@ pub fn project_with_coast(
     for a in rows.into_iter().flatten() {
         g.mass.push(a[0]);
         g.conc.push(a[1].min(n_max));
-        let covered = a[2] >= min_cover;
+        let covered = a[6] >= min_cover;
         g.thickness.push(covered.then(|| a[3] / a[2]));
         g.u.push(covered.then(|| a[4] / a[2]));
         g.v.push(covered.then(|| a[5] / a[2]));
