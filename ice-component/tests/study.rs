@@ -93,14 +93,18 @@ fn the_quick_study_runs_whole_and_its_numbers_hold() {
         );
     }
     // The lattice converges: the reference is the base's 2 km lattice with finer other choices,
-    // so the error of N h grows as the spacing coarsens, 2 → 4 → 8 km (SPH with h ∝ spacing is
-    // first or second order: 2-4× per doubling; measured 4.6× and 1.9×; asserted 1.3×).
+    // so the error of N h grows as the spacing coarsens, 2 → 4 → 8 km. From 2 to 4 km it grows
+    // as SPH with h ∝ spacing does, first or second order: 2-4× per doubling (measured 5.9×;
+    // asserted 2×). At 8 km the kernel reaches 24 km, across most of the bay, and the error no
+    // longer grows that way: 1.16× the 4 km error (measured with the gridded output counting the
+    // land's share at coasts, session 16; before, the coarse runs' coastal deficit, which grows
+    // with h, made it 1.9×). Asserted: no smaller than at 4 km.
     let (e2, e4, e8) = (
         val("base", "nh_l2_m"),
         val("spacing-4000", "nh_l2_m"),
         val("spacing-8000", "nh_l2_m"),
     );
-    assert!(e2 > 0.0 && e4 > 1.3 * e2 && e8 > 1.3 * e4, "{e2} {e4} {e8}");
+    assert!(e2 > 0.0 && e4 > 2.0 * e2 && e8 > e4, "{e2} {e4} {e8}");
     // The plot is a PNG; the table names every run and the Pareto front.
     let png = std::fs::read(out.join("pareto.png")).unwrap();
     assert!(png.len() > 10_000 && png.starts_with(b"\x89PNG"));
