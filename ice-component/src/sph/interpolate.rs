@@ -94,16 +94,19 @@ pub fn project_with_coast(
     let support = kernel.support();
     let h_max = p.sml.iter().copied().fold(0.0, f64::max);
     let cells = CellList::build(&p.x, &p.y, support * h_max);
-    let rows: Vec<Vec<[f64; 7]>> = (0..grid.ny)
+    // Per node: the sums [M, N, Σ vol, Σ vol h_thick, Σ vol u, Σ vol v] and the weight that
+    // decides the cover.
+    let rows: Vec<Vec<([f64; 6], f64)>> = (0..grid.ny)
         .into_par_iter()
         .map(|j| {
             (0..grid.nx)
                 .map(|i| {
                     let (gx, gy) = grid.node(i, j);
-                    let mut acc = [0.0; 7];
+                    let mut acc = [0.0; 6];
                     if p.is_empty() {
-                        return acc;
+                        return (acc, 0.0);
                     }
+                    let mut sml = 0.0;
                     cells.for_each_near(gx, gy, |k| {
                         let (dx, dy) = (gx - p.x[k], gy - p.y[k]);
                         let r2 = dx * dx + dy * dy;
@@ -117,23 +120,23 @@ pub fn project_with_coast(
                             acc[3] += vol * p.thickness[k];
                             acc[4] += vol * p.u[k];
                             acc[5] += vol * p.v[k];
-                            acc[6] += vol * p.sml[k];
+                            sml += vol * p.sml[k];
                         }
                     });
-                    // acc[6] becomes the weight that decides the cover.
                     let mut cover = acc[2];
-                    if acc[2] > 0.0 {
-                        let share = ice_share(gx, gy, acc[6] / acc[2]);
-                        if share < 1.0 {
-                            acc[0] /= share;
-                            if volumes_have_land {
-                                acc[1] /= share;
-                                cover /= share;
-                            }
+                    let share = if acc[2] > 0.0 {
+                        ice_share(gx, gy, sml / acc[2])
+                    } else {
+                        1.0
+                    };
+                    if share < 1.0 {
+                        acc[0] /= share;
+                        if volumes_have_land {
+                            acc[1] /= share;
+                            cover /= share;
                         }
                     }
-                    acc[6] = cover;
-                    acc
+                    (acc, cover)
                 })
                 .collect()
         })
@@ -146,10 +149,10 @@ pub fn project_with_coast(
         u: Vec::with_capacity(grid.nx * grid.ny),
         v: Vec::with_capacity(grid.nx * grid.ny),
     };
-    for a in rows.into_iter().flatten() {
+    for (a, cover) in rows.into_iter().flatten() {
         g.mass.push(a[0]);
         g.conc.push(a[1].min(n_max));
-        let covered = a[6] >= min_cover;
+        let covered = cover >= min_cover;
         g.thickness.push(covered.then(|| a[3] / a[2]));
         g.u.push(covered.then(|| a[4] / a[2]));
         g.v.push(covered.then(|| a[5] / a[2]));
