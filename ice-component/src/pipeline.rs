@@ -8,7 +8,8 @@
 //! 3. time-step control — elastic, viscous and advective limits; sub-cycling
 //!    ([`crate::dynamics::timestep`]);
 //! 4. velocity gradient ([`crate::dynamics::momentum`], with the coast's mirrored velocity),
-//!    and in the same sweep
+//!    and, with ellipsoidal kernels, each kernel's shape following it ([`crate::sph::shape`]);
+//!    in the same sweep
 //! 5. stress — VEP update with yield ([`crate::dynamics::rheology`]);
 //! 6. force — internal stress divergence ([`crate::dynamics::momentum`], with the stress the
 //!    coast holds);
@@ -39,7 +40,8 @@ use crate::dynamics::wall::{self, CoastWall};
 use crate::sph::density::{self, DensityParams, DensityScratch};
 use crate::sph::interpolate::{Grid2, Gridded, project_with_coast};
 use crate::sph::kernel::{Gaussian, WendlandC2};
-use crate::sph::neighbours::{Drift, PairState};
+use crate::sph::neighbours::{Drift, PairState, reach_length};
+use crate::sph::shape;
 use crate::sph::{Kernel, KernelChoice, PairList, Particles, sweep};
 
 /// Why a dynamics step failed.
@@ -341,17 +343,33 @@ impl Dynamics {
                 Some(d) if self.pairs.built_for() == p.len() => {
                     self.pairs.is_stale_after(&d, self.kernel.support())
                 }
+                _ if self.shaped() => {
+                    let reach: Vec<f64> = (0..p.len())
+                        .map(|k| reach_length(p.sml[k], p.shape[k]))
+                        .collect();
+                    self.pairs
+                        .is_stale(&p.x, &p.y, &reach, self.kernel.support())
+                }
                 _ => self
                     .pairs
                     .is_stale(&p.x, &p.y, &p.sml, self.kernel.support()),
             };
         // The concrete kernel, so its evaluation inlines into the pair loops.
         fn update<K: Kernel>(d: &mut Dynamics, p: &Particles, k: &K, stale: bool) {
+            let shaped = d.shaped();
             if stale {
-                let h_min = p.sml.iter().copied().fold(f64::INFINITY, f64::min);
+                let h_min = (0..p.len())
+                    .map(|k| p.sml[k] * shape::axes(p.shape[k]).0)
+                    .fold(f64::INFINITY, f64::min);
                 let skin = d.params.neighbour_skin * if h_min.is_finite() { h_min } else { 0.0 };
-                d.pairs = PairList::build_with_skin(&p.x, &p.y, &p.sml, k, skin);
+                d.pairs = if shaped {
+                    PairList::build_shaped(&p.x, &p.y, &p.sml, &p.shape, k, skin)
+                } else {
+                    PairList::build_with_skin(&p.x, &p.y, &p.sml, k, skin)
+                };
                 d.rebuilds += 1;
+            } else if shaped {
+                d.pairs.refresh_shaped(&p.x, &p.y, &p.sml, &p.shape, k);
             } else {
                 d.pairs.refresh(&p.x, &p.y, &p.sml, k);
             }
@@ -360,6 +378,11 @@ impl Dynamics {
             KernelChoice::Gaussian { cutoff } => update(self, p, &Gaussian::new(cutoff), stale),
             KernelChoice::WendlandC2 => update(self, p, &WendlandC2, stale),
         }
+    }
+
+    /// True when kernels are ellipses ([`DynParams::sml_aspect_max`] > 1).
+    fn shaped(&self) -> bool {
+        self.params.sml_aspect_max > 1.0
     }
 
     /// Tells the dynamics the particle set changed outside its step (particles removed or
@@ -429,7 +452,12 @@ impl Dynamics {
                 .into_par_iter()
                 .with_min_len(256)
                 .map(|i| {
-                    let l = w.land_under_kernel(mask, k, p.x[i], p.y[i], p.sml[i]);
+                    let l = if p.shape[i] == shape::ROUND {
+                        w.land_under_kernel(mask, k, p.x[i], p.y[i], p.sml[i])
+                    } else {
+                        let hm = shape::tensor(p.sml[i], p.shape[i]);
+                        w.land_under_tensor(mask, k, p.x[i], p.y[i], hm)
+                    };
                     (wall::ice_share(l.fraction), l.gradient)
                 })
                 .unzip_into_vecs(share, gradient);
@@ -441,16 +469,22 @@ impl Dynamics {
         }
     }
 
-    /// The ice's share of a kernel of smoothing length `h` centred on (x, y), for the gridded
+    /// The ice's share of a kernel of smoothing tensor `hm` ([h_xx, h_xy, h_yy], m; h I for a
+    /// round kernel of smoothing length h) centred on (x, y), for the gridded
     /// output: 1 − min(Γ, [`wall::GAMMA_MAX`]) at a sea point whose kernel reaches land, with
     /// the coast as a wall; 1 without the wall (the model's own density is then truncated too)
     /// and on land (a land node is left as summed).
-    pub fn ice_share_at(&self, x: f64, y: f64, h: f64) -> f64 {
+    pub fn ice_share_at(&self, x: f64, y: f64, hm: [f64; 3]) -> f64 {
         match (&self.wall, self.domain.mask.as_ref()) {
-            (Some(w), Some(mask)) if !self.domain.is_land(x, y) => wall::ice_share(
-                w.land_under_kernel(mask, self.kernel.as_ref(), x, y, h)
-                    .fraction,
-            ),
+            (Some(w), Some(mask)) if !self.domain.is_land(x, y) => {
+                let k = self.kernel.as_ref();
+                let l = if hm[1] == 0.0 && hm[0] == hm[2] {
+                    w.land_under_kernel(mask, k, x, y, hm[0])
+                } else {
+                    w.land_under_tensor(mask, k, x, y, hm)
+                };
+                wall::ice_share(l.fraction)
+            }
             _ => 1.0,
         }
     }
@@ -468,7 +502,7 @@ impl Dynamics {
             grid,
             min_cover,
             self.params.n_max,
-            &|x, y, h| self.ice_share_at(x, y, h),
+            &|x, y, hm| self.ice_share_at(x, y, hm),
             self.land_in_density,
         )
     }
@@ -523,8 +557,10 @@ impl Dynamics {
             .zip(sweep::split(&mut p.stress, &ranges))
             .zip(sweep::split(&mut self.s_over_m2, &ranges))
             .zip(sweep::split(&mut self.grad_scratch, &ranges))
+            .zip(sweep::split(&mut p.shape, &ranges))
             .collect();
         let vep = rheology::Vep::new(&self.params);
+        let aspect = self.params.sml_aspect_max;
         let (pairs, vol, land) = (&self.pairs, &self.vol, &self.land_gradient);
         let (conc, thickness, dens) = (&p.conc, &p.thickness, &p.dens);
         let moving = Kinematics {
@@ -533,7 +569,7 @@ impl Dynamics {
             u: &p.u,
             v: &p.v,
         };
-        sweep::sum_pieces(pieces, |((((r, elastic), stress), sm), acc)| {
+        sweep::sum_pieces(pieces, |(((((r, elastic), stress), sm), acc), shapes)| {
             let mut yielding = 0;
             velocity_gradient_sweep(moving, pairs, vol, r, acc, |o, k, mut grad| {
                 if let Some(&l) = land.get(k) {
@@ -541,6 +577,11 @@ impl Dynamics {
                     for (a, b) in grad.iter_mut().zip(g) {
                         *a += b;
                     }
+                }
+                // The kernel follows the deformation, the coast's compression included (without
+                // it the profile at the coast is worse: 15.8 % against 8.9 % at 20 m/s ramped).
+                if aspect > 1.0 {
+                    shapes[o] = shape::evolve(shapes[o], grad, dt, aspect);
                 }
                 let u = vep.update(elastic[o], grad, conc[k], dt);
                 elastic[o] = u.elastic;
@@ -626,8 +667,8 @@ impl Dynamics {
         let domain = &self.domain;
         let acc = &self.acc;
         let pairs = &self.pairs;
-        let (thickness, conc, dens, stress, sml) =
-            (&p.thickness, &p.conc, &p.dens, &p.stress, &p.sml);
+        let (thickness, conc, dens, stress, sml, shapes) =
+            (&p.thickness, &p.conc, &p.dens, &p.stress, &p.sml, &p.shape);
         let pieces: Vec<_> = ranges
             .iter()
             .cloned()
@@ -681,7 +722,7 @@ impl Dynamics {
                             tau,
                             !domain.contains(pos[0], pos[1]),
                             finite,
-                            pairs.drift_of(k, pos[0], pos[1], sml[k]),
+                            pairs.drift_of(k, pos[0], pos[1], reach_length(sml[k], shapes[k])),
                         ),
                     );
                 }

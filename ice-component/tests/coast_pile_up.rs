@@ -11,6 +11,7 @@
 mod common;
 
 use common::pile_up::{self, Reference, Wind};
+use ice_component::dynamics::params::DynParams;
 
 /// The reference checked against the closed form where the pack ridges: the load grows as
 /// N τ0 per metre, so the lead-closing zone holds h0 ΔS/τ0 of ice volume whatever its shape,
@@ -59,7 +60,58 @@ fn the_reference_matches_the_closed_form_where_the_pack_ridges() {
 /// bounds — the profile 20 %, the rows 25 % — so a change that makes them worse fails here.
 #[test]
 fn a_pack_pushed_onto_a_coast_settles_at_the_balance_of_wind_and_strength() {
-    let p = pile_up::params();
+    let failures = matrix(&pile_up::params(), &Bounds::ROUND);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The matrix with ellipsoidal kernels (`sml_aspect_max` = 3, an option, off by default;
+/// `docs/dynamics.md`, "Ellipsoidal kernels"): each kernel follows the deformation, so the
+/// compacted pack's kernels still reach the next row across. It brings the kilometre against
+/// the coast within 10 % in 8 of the 10 cases (12.3 and 14.3 % at 15 and 25 m/s ramped) and
+/// the rows at 5 and 10 m/s within 5 %, but the first particles to reach the coast in the
+/// ramped 15-25 m/s cases outrun the free drift by 14-22 %, past the bar. So it is not the
+/// default yet. Held to the bounds it met (run on 2026-12-24), so that the next change to it
+/// can be judged; about 12 minutes on two cores, so not in the suite:
+/// `cargo test --release -p ice-component --test coast_pile_up -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn the_same_matrix_with_ellipsoidal_kernels() {
+    let p = DynParams {
+        sml_aspect_max: 3.0,
+        ..pile_up::params()
+    };
+    let failures = matrix(&p, &Bounds::ELLIPSES);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// What the matrix holds each case to: the profile's worst 1-km bin and beyond the first
+/// kilometre, the rows across, the fastest particle against the free drift.
+struct Bounds {
+    profile: f64,
+    beyond: f64,
+    across: f64,
+    speed: f64,
+}
+
+impl Bounds {
+    /// The defaults: the bar where it is met, regression bounds where not.
+    const ROUND: Bounds = Bounds {
+        profile: 0.20,
+        beyond: 0.10,
+        across: 0.25,
+        speed: 1.10,
+    };
+    /// Ellipsoidal kernels: measured worst 14.3 %, 10.4 %, 24.4 % and 1.22.
+    const ELLIPSES: Bounds = Bounds {
+        profile: 0.16,
+        beyond: 0.12,
+        across: 0.26,
+        speed: 1.25,
+    };
+}
+
+/// Runs the ten cases with `p`; returns what missed `b` (mass is asserted to round-off).
+fn matrix(p: &DynParams, b: &Bounds) -> Vec<String> {
     let mut failures = Vec::new();
     eprintln!(
         "wind  arrival | pack km model/ref | profile worst (at km; model/ref sums) | beyond 1 km | particle | wall N h model/ref | across | max v/v_fd | settled mm/s"
@@ -67,8 +119,8 @@ fn a_pack_pushed_onto_a_coast_settles_at_the_balance_of_wind_and_strength() {
     for ramped in [false, true] {
         for u in [5.0, 10.0, 15.0, 20.0, 25.0] {
             let wind = Wind { speed: u, ramped };
-            let o = pile_up::run(&p, wind, 2.0);
-            let r = Reference::new(&p, u);
+            let o = pile_up::run(p, wind, 2.0);
+            let r = Reference::new(p, u);
             let c = pile_up::compare(&o, &r);
             let arrival = if ramped { "ramped" } else { "sudden" };
             eprintln!(
@@ -96,9 +148,13 @@ fn a_pack_pushed_onto_a_coast_settles_at_the_balance_of_wind_and_strength() {
                 ));
             }
             for (what, error, bound) in [
-                ("N h profile beyond 1 km off", c.nh_error_beyond_wall, 0.10),
-                ("N h profile off", c.nh_error, 0.20),
-                ("rows differ", c.across, 0.25),
+                (
+                    "N h profile beyond 1 km off",
+                    c.nh_error_beyond_wall,
+                    b.beyond,
+                ),
+                ("N h profile off", c.nh_error, b.profile),
+                ("rows differ", c.across, b.across),
             ] {
                 if error > bound {
                     failures.push(format!(
@@ -108,7 +164,7 @@ fn a_pack_pushed_onto_a_coast_settles_at_the_balance_of_wind_and_strength() {
                     ));
                 }
             }
-            if o.max_speed_ratio > 1.10 {
+            if o.max_speed_ratio > b.speed {
                 failures.push(format!(
                     "{tag}: speed {:.2} × free drift",
                     o.max_speed_ratio
@@ -119,5 +175,5 @@ fn a_pack_pushed_onto_a_coast_settles_at_the_balance_of_wind_and_strength() {
             }
         }
     }
-    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    failures
 }

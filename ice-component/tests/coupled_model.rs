@@ -603,6 +603,14 @@ fn a_restored_state_steps_to_the_same_bits_and_a_misfit_is_refused() {
         assert!(e.to_string().contains("the neighbour list"), "{what}: {e}");
         assert_eq!(d.particles, before, "{what}");
     }
+    // A kernel shape that is not an ellipse of determinant 1.
+    for bad_shape in [[f64::NAN, 0.0, 1.0], [2.0, 0.0, 2.0], [-1.0, 0.0, -1.0]] {
+        let mut bad = saved.clone();
+        bad.particles.shape[0] = bad_shape;
+        let e = d.restore(bad).unwrap_err();
+        assert!(e.to_string().contains("kernel shape"), "{bad_shape:?}: {e}");
+        assert_eq!(d.particles, before);
+    }
     let mut ids = saved;
     ids.particles.next_id = 0;
     let e = d.restore(ids).unwrap_err();

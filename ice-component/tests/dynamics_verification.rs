@@ -171,10 +171,21 @@ fn lcg(state: &mut u64) -> f64 {
 
 /// A perturbed patch with random velocities, thicknesses and stresses: the internal forces sum
 /// to zero to round-off (|Σ m a| ≤ 1e-13 Σ |m a|), because each pair's force is computed once
-/// and applied with opposite signs.
+/// and applied with opposite signs. With round kernels, and with ellipses of random shapes
+/// (axis ratios up to 3, any orientation; `sml_aspect_max` = 3): the same pair application
+/// through the shaped pair list (what this checks is the pair sweep, not the kernel, whose
+/// ∇_j W = −∇_i W holds by the one stored gradient per pair).
 #[test]
 fn internal_forces_sum_to_zero() {
-    let params = DynParams::default();
+    internal_forces_sum_to_zero_with(1.0);
+    internal_forces_sum_to_zero_with(3.0);
+}
+
+fn internal_forces_sum_to_zero_with(aspect: f64) {
+    let params = DynParams {
+        sml_aspect_max: aspect,
+        ..DynParams::default()
+    };
     let mut parts = patch(20, 20, 1000.0, 0.3, 0.9, &params);
     let mut rng = 7u64;
     for k in 0..parts.len() {
@@ -183,6 +194,16 @@ fn internal_forces_sum_to_zero() {
         parts.u[k] = 0.3 * (lcg(&mut rng) - 0.5);
         parts.v[k] = 0.3 * (lcg(&mut rng) - 0.5);
         parts.thickness[k] = 0.1 + 0.5 * lcg(&mut rng);
+        if aspect > 1.0 {
+            // Axes √μ and 1/√μ at angle θ: S = R diag(√μ, 1/√μ) Rᵀ.
+            let (mu, th) = (1.0 + (aspect - 1.0) * lcg(&mut rng), 3.2 * lcg(&mut rng));
+            let (a, b, c, sn) = (mu.sqrt(), 1.0 / mu.sqrt(), th.cos(), th.sin());
+            parts.shape[k] = [
+                a * c * c + b * sn * sn,
+                (a - b) * c * sn,
+                a * sn * sn + b * c * c,
+            ];
+        }
     }
     let mut d = Dynamics::new(params.clone(), big_open_domain()).unwrap();
     d.neighbours(&parts);
@@ -340,9 +361,18 @@ fn pile_up_against_a_wall_is_conservative_bounded_and_steady() {
 /// active stresses, coasts and a tide).
 #[test]
 fn one_and_two_threads_give_identical_bits() {
+    one_and_two_threads_give_identical_bits_with(1.0);
+    one_and_two_threads_give_identical_bits_with(3.0);
+}
+
+/// [`one_and_two_threads_give_identical_bits`] with kernels of axis ratio up to `aspect`.
+fn one_and_two_threads_give_identical_bits_with(aspect: f64) {
     let run = |threads: usize| {
         common::with_threads(threads, || {
-            let params = DynParams::default();
+            let params = DynParams {
+                sml_aspect_max: aspect,
+                ..DynParams::default()
+            };
             let mut parts = patch(40, 30, 1000.0, 0.2, 0.95, &params);
             let mut rng = 3u64;
             for k in 0..parts.len() {
@@ -382,6 +412,19 @@ fn one_and_two_threads_give_identical_bits() {
     assert_eq!(bits(&a.v), bits(&b.v));
     assert_eq!(bits(&a.thickness), bits(&b.thickness));
     assert_eq!(a.stress, b.stress);
+    assert_eq!(a.shape, b.shape);
+    if aspect > 1.0 {
+        // The ice pushed onto the coasts has turned its kernels into ellipses.
+        let widest = a
+            .shape
+            .iter()
+            .map(|&s| {
+                let (lo, hi) = ice_component::sph::shape::axes(s);
+                hi / lo
+            })
+            .fold(1.0, f64::max);
+        assert!(widest > 1.1, "axis ratio at most {widest}");
+    }
 }
 
 /// A stress that varies along a straight coast is felt in full next to it (the coast's

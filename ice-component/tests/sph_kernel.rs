@@ -106,8 +106,8 @@ fn lattice_sums_reproduce_constant_and_linear_fields() {
             let df = f(p.x[o], p.y[o]) - f(xc, yc);
             [
                 vol * f(p.x[o], p.y[o]) * pair.w,
-                vol * df * pair.f * (xc - p.x[o]),
-                vol * df * pair.f * (yc - p.y[o]),
+                vol * df * pair.gradient_at(centre)[0],
+                vol * df * pair.gradient_at(centre)[1],
             ]
         });
         let interp =

@@ -82,15 +82,27 @@ fn refresh_case<K: Kernel>(name: &str, k: &K) {
         assert!(base.inside() > 2 * p.len(), "{name}: too few pairs");
         for (simd, list) in &results[1..] {
             assert_eq!(bits(&list.w), bits(&base.w), "{name} {simd:?}: W differs");
-            assert_eq!(bits(&list.f), bits(&base.f), "{name} {simd:?}: F differs");
+            assert_eq!(
+                bits(&list.gx),
+                bits(&base.gx),
+                "{name} {simd:?}: ∂W/∂x differs"
+            );
+            assert_eq!(
+                bits(&list.gy),
+                bits(&base.gy),
+                "{name} {simd:?}: ∂W/∂y differs"
+            );
             assert_eq!(list.inside(), base.inside(), "{name} {simd:?}");
         }
         // Same pairs as a fresh build (stored in another order: by cell scan at the new
         // positions), and the same bits as its scalar evaluation.
-        let key = |l: &PairList| -> Vec<(u32, u32, u64, u64)> {
+        let key = |l: &PairList| -> Vec<(u32, u32, u64, u64, u64)> {
             let mut v: Vec<_> = (0..l.len())
                 .filter(|&q| l.w[q] > 0.0)
-                .map(|q| (l.i[q], l.j[q], l.w[q].to_bits(), l.f[q].to_bits()))
+                .map(|q| {
+                    let (w, gx, gy) = (l.w[q], l.gx[q], l.gy[q]);
+                    (l.i[q], l.j[q], w.to_bits(), gx.to_bits(), gy.to_bits())
+                })
                 .collect();
             v.sort_unstable();
             v
@@ -140,7 +152,7 @@ fn sweeps_do_not_depend_on_threads_and_match_a_gather() {
                 sm[i][1] + sm[o][1],
                 sm[i][2] + sm[o][2],
             ];
-            let (gx, gy) = (pr.f * (p.x[i] - p.x[o]), pr.f * (p.y[i] - p.y[o]));
+            let [gx, gy] = pr.gradient_at(i);
             let m = p.mass[o];
             let (ax, ay) = (m * (t[0] * gx + t[2] * gy), m * (t[2] * gx + t[1] * gy));
             [ax, ay, ax.hypot(ay)]

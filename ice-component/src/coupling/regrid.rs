@@ -202,8 +202,8 @@ impl Deposit {
         };
         d.start.push(0);
         for k in 0..p.len() {
-            let (x, y, h) = (p.x[k], p.y[k], p.sml[k]);
-            let reach = support * h;
+            let (x, y) = (p.x[k], p.y[k]);
+            let reach = support * crate::sph::neighbours::reach_length(p.sml[k], p.shape[k]);
             let i0 = ((x - reach - gp.x0) / gp.dx).ceil().max(0.0) as usize;
             let i1 = ((x + reach - gp.x0) / gp.dx)
                 .floor()
@@ -226,7 +226,7 @@ impl Deposit {
                         if r2 >= reach * reach {
                             continue;
                         }
-                        let w = kernel.value_and_factor(r2, h).0;
+                        let w = crate::sph::interpolate::weight(p, kernel, k, nx - x, ny - y);
                         if w > 0.0 {
                             d.node.push(n as u32);
                             d.weight.push(w);

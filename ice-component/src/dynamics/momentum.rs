@@ -32,8 +32,8 @@ pub struct Kinematics<'a> {
 /// vol_i (−ΔV) ⊗ (−g), the same product scaled by vol_i.
 #[inline(always)]
 fn gradient_terms(p: Kinematics, pairs: &PairList, vol: &[f64], q: usize) -> ([f64; 4], [f64; 4]) {
-    let (i, j, f) = (pairs.i[q] as usize, pairs.j[q] as usize, pairs.f[q]);
-    let (gx, gy) = (f * (p.x[i] - p.x[j]), f * (p.y[i] - p.y[j]));
+    let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
+    let (gx, gy) = (pairs.gx[q], pairs.gy[q]);
     let (du, dv) = (p.u[j] - p.u[i], p.v[j] - p.v[i]);
     let b = [du * gx, du * gy, dv * gx, dv * gy];
     let (vi, vj) = (vol[i], vol[j]);
@@ -73,7 +73,7 @@ pub fn stress_over_m2(conc: f64, thickness: f64, dens: f64, stress: [f64; 3]) ->
 }
 
 /// The internal accelerations (m/s²) of pair q = (i, j) given S/M² per particle: (for i,
-/// for j). The pair term t = S_i/M_i² + S_j/M_j² − Π_ij I and b = t · F (r_i − r_j) are formed
+/// for j). The pair term t = S_i/M_i² + S_j/M_j² − Π_ij I and b = t · ∇_i W_ij are formed
 /// once; i receives m_j b and j receives −m_i b. Π_ij is Monaghan's (1992) artificial
 /// viscosity, acting only between approaching particles: Π = −`av` μ/M̄ with
 /// μ = h̄ (V_i − V_j)·(r_i − r_j)/(r² + 0.01 h̄²) and `av` = α c (m/s; 0: none).
@@ -85,7 +85,7 @@ fn force_terms(
     av: f64,
     q: usize,
 ) -> ([f64; 2], [f64; 2]) {
-    let (i, j, f) = (pairs.i[q] as usize, pairs.j[q] as usize, pairs.f[q]);
+    let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
     let (si, sj) = (sm[i], sm[j]);
     let (rx, ry) = (p.x[i] - p.x[j], p.y[i] - p.y[j]);
     let vr = (p.u[i] - p.u[j]) * rx + (p.v[i] - p.v[j]) * ry;
@@ -98,7 +98,7 @@ fn force_terms(
         0.0
     };
     let t = [si[0] + sj[0] - pi, si[1] + sj[1] - pi, si[2] + sj[2]];
-    let (gx, gy) = (f * rx, f * ry);
+    let (gx, gy) = (pairs.gx[q], pairs.gy[q]);
     let b = [t[0] * gx + t[2] * gy, t[2] * gx + t[1] * gy];
     let (mi, mj) = (p.mass[i], p.mass[j]);
     ([mj * b[0], mj * b[1]], [-mi * b[0], -mi * b[1]])

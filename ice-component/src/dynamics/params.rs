@@ -57,6 +57,13 @@ pub struct DynParams {
     pub kernel: KernelChoice,
     /// Largest ratio between a particle's smoothing length and its initial one (eq. 7 bound).
     pub sml_ratio_max: f64,
+    /// Largest ratio of the axes of a particle's kernel (default 1: round kernels). Above 1
+    /// each kernel is an ellipse that follows the deformation of its neighbourhood, its area
+    /// still set by eq. 7 ([`crate::sph::shape`]). At 3 a pack pushed onto a coast keeps its
+    /// rows coupled and the ice against the coast within 10 % of the balance in 8 of 10 cases,
+    /// but the first ice to arrive outruns the free drift by up to 22 %, and a step costs about
+    /// three times as much: an option until that is understood (`docs/dynamics.md`).
+    pub sml_aspect_max: f64,
     /// Relaxation θ of the smoothing-length update toward eq. 7 per sub-step (1: eq. 7
     /// literally, which is unstable at ice edges; default 0.25, see
     /// [`crate::sph::density::update`]).
@@ -110,6 +117,7 @@ impl Default for DynParams {
             bulk_viscosity: 2.5e5,
             kernel: KernelChoice::default(),
             sml_ratio_max: 2.0,
+            sml_aspect_max: 1.0,
             sml_relaxation: 0.25,
             neighbour_skin: 0.15,
             cfl: 0.5,
@@ -227,6 +235,12 @@ impl DynParams {
             self.sml_ratio_max,
             self.sml_ratio_max >= 1.0,
             "must be ≥ 1",
+        )?;
+        check(
+            "sml_aspect_max",
+            self.sml_aspect_max,
+            (1.0..=16.0).contains(&self.sml_aspect_max),
+            "must lie in [1, 16]",
         )?;
         check(
             "sml_relaxation",

@@ -43,13 +43,15 @@ impl Limits {
 pub fn limits(p: &DynParams, particles: &Particles, coast_cell: Option<f64>) -> Limits {
     let n = particles.len();
     let ranges = crate::sph::sweep::ranges(n);
-    let (sml, u, v) = (&particles.sml, &particles.u, &particles.v);
+    let (sml, shape, u, v) = (&particles.sml, &particles.shape, &particles.u, &particles.v);
     let (h_min, v2_max) = crate::sph::sweep::reduce_pieces(
         ranges,
         || (f64::INFINITY, 0.0),
         |r| {
             r.fold((f64::INFINITY, 0.0f64), |(h, w), k| {
-                (h.min(sml[k]), w.max(u[k] * u[k] + v[k] * v[k]))
+                // The kernel's shorter axis (h itself for a round kernel).
+                let short = sml[k] * crate::sph::shape::axes(shape[k]).0;
+                (h.min(short), w.max(u[k] * u[k] + v[k] * v[k]))
             })
         },
         |a, b| (a.0.min(b.0), a.1.max(b.1)),

@@ -130,8 +130,49 @@ impl CoastWall {
         y: f64,
         h: f64,
     ) -> LandUnder {
-        let mut out = LandUnder::default();
         let reach = kernel.support() * h;
+        self.land_under(mask, x, y, reach, h, |rx, ry| {
+            let r2 = rx * rx + ry * ry;
+            if r2 < reach * reach {
+                let (w, f) = kernel.value_and_factor(r2, h);
+                (w, f * rx, f * ry)
+            } else {
+                (0.0, 0.0, 0.0)
+            }
+        })
+    }
+
+    /// [`CoastWall::land_under_kernel`] for an anisotropic kernel of smoothing tensor `hm`
+    /// ([`crate::sph::shape`]): the parts are at most half the shorter axis across.
+    pub fn land_under_tensor<K: Kernel + ?Sized>(
+        &self,
+        mask: &LandMask,
+        kernel: &K,
+        x: f64,
+        y: f64,
+        hm: [f64; 3],
+    ) -> LandUnder {
+        let (short, long) = crate::sph::shape::axes(hm);
+        let reach = kernel.support() * long;
+        self.land_under(mask, x, y, reach, short, |rx, ry| {
+            let (w, g) = crate::sph::shape::value_and_gradient(kernel, rx, ry, hm);
+            (w, g[0], g[1])
+        })
+    }
+
+    /// The midpoint sums of [`CoastWall::land_under_kernel`] for a kernel reaching `reach` (m)
+    /// whose shortest length is `h`, `eval(rx, ry)` = (W, ∂W/∂x, ∂W/∂y) at separation r (zero
+    /// beyond the support).
+    fn land_under(
+        &self,
+        mask: &LandMask,
+        x: f64,
+        y: f64,
+        reach: f64,
+        h: f64,
+        eval: impl Fn(f64, f64) -> (f64, f64, f64),
+    ) -> LandUnder {
+        let mut out = LandUnder::default();
         let fi = (x - mask.x_west) / mask.dx;
         let fj = (y - mask.y_south) / mask.dy;
         if !(fi >= 0.0 && fj >= 0.0 && fi < mask.nx as f64 && fj < mask.ny as f64) {
@@ -154,7 +195,6 @@ impl CoastWall {
         let k = (2.0 * mask.dx.max(mask.dy) / h).ceil().max(1.0) as usize;
         let (sx, sy) = (mask.dx / k as f64, mask.dy / k as f64);
         let area = sx * sy;
-        let reach2 = reach * reach;
         let (mut g, mut gx, mut gy) = (0.0, 0.0, 0.0);
         for j in j0..j1 {
             let row = &mask.land[j * mask.nx..(j + 1) * mask.nx];
@@ -163,13 +203,10 @@ impl CoastWall {
                     let ry = y - (mask.y_south + j as f64 * mask.dy + (b as f64 + 0.5) * sy);
                     for a in 0..k {
                         let rx = x - (mask.x_west + i as f64 * mask.dx + (a as f64 + 0.5) * sx);
-                        let r2 = rx * rx + ry * ry;
-                        if r2 < reach2 {
-                            let (w, f) = kernel.value_and_factor(r2, h);
-                            g += w;
-                            gx += f * rx;
-                            gy += f * ry;
-                        }
+                        let (w, wx, wy) = eval(rx, ry);
+                        g += w;
+                        gx += wx;
+                        gy += wy;
                     }
                 }
             }

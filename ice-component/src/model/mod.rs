@@ -510,11 +510,9 @@ impl IceModel {
         let q_new = new_ice_energy(th);
         let p = &self.particles;
         let kernel = self.dynamics.kernel.as_ref();
-        let support = kernel.support();
-        let h_max = p.sml.iter().copied().fold(0.0, f64::max);
+        let reach = kernel.support() * crate::sph::interpolate::longest_reach(p);
         let capture = ni.capture_spacings * self.settings.spacing_m;
-        let cells =
-            (!p.is_empty()).then(|| CellList::build(&p.x, &p.y, (support * h_max).max(capture)));
+        let cells = (!p.is_empty()).then(|| CellList::build(&p.x, &p.y, reach.max(capture)));
         let nodes = &self.nodes;
         let area = nodes.area;
         let per_node: Vec<Result<new_ice::NodeFrazil, ModelError>> = (0..nodes.x.len())
@@ -552,9 +550,8 @@ impl IceModel {
                     cells.for_each_near(x, y, |j| {
                         let (dx, dy) = (x - p.x[j], y - p.y[j]);
                         let r2 = dx * dx + dy * dy;
-                        let reach = support * p.sml[j];
-                        if r2 < reach * reach {
-                            let w = kernel.value_and_factor(r2, p.sml[j]).0;
+                        let w = crate::sph::interpolate::weight(p, kernel, j, dx, dy);
+                        if w > 0.0 {
                             conc += p.mass[j] / p.dens[j] * p.conc[j] * w;
                         }
                         if r2 <= capture * capture && nearest.is_none_or(|(d, i)| (r2, j) < (d, i))

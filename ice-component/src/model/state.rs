@@ -78,6 +78,7 @@ impl IceModel {
             ("particles.conc", p.conc.len()),
             ("particles.sml", p.sml.len()),
             ("particles.sml0", p.sml0.len()),
+            ("particles.shape", p.shape.len()),
             ("particles.dens", p.dens.len()),
             ("particles.dens0", p.dens0.len()),
             ("particles.elastic", p.elastic.len()),
@@ -101,6 +102,17 @@ impl IceModel {
         if next > u64::MAX / 2 || s.particles.id.iter().any(|&id| id >= next) {
             return Err(StateMismatch(format!(
                 "the particle identities are not all below the next one ({next})"
+            )));
+        }
+        // A kernel's shape must be an ellipse of determinant 1 ([`crate::sph::shape`]): a
+        // corrupted one would make every kernel sum it enters infinite or NaN.
+        if let Some(k) = s.particles.shape.iter().position(|&[a, b, c]| {
+            !(a.is_finite() && b.is_finite() && c.is_finite() && a > 0.0)
+                || ((a * c - b * b) - 1.0).abs() > 1e-9
+        }) {
+            return Err(StateMismatch(format!(
+                "particle {k}'s kernel shape {:?} is not a symmetric tensor of determinant 1",
+                s.particles.shape[k]
             )));
         }
         // The last check: `Dynamics::restore` changes nothing when it refuses.

@@ -100,6 +100,7 @@ pub(crate) struct RawPhysics {
     kernel: Option<String>,
     kernel_cutoff: Option<f64>,
     sml_ratio_max: Option<f64>,
+    sml_aspect_max: Option<f64>,
     sml_relaxation: Option<f64>,
     neighbour_skin: Option<f64>,
     cfl: Option<f64>,
@@ -509,7 +510,7 @@ pub(crate) fn coastline_of(
 
 /// Allowed range and unit of each numeric `[physics]` key of a dynamics scene. Physically
 /// generous bounds: a value outside is a typo or a unit mistake.
-pub const PHYSICS_RANGES: [KeyRange; 23] = [
+pub const PHYSICS_RANGES: [KeyRange; 24] = [
     ("rho_ice", 700.0, 1000.0, "kg/m³"),
     ("rho_air", 0.5, 2.0, "kg/m³"),
     ("c_air", 0.0, 0.01, ""),
@@ -527,6 +528,7 @@ pub const PHYSICS_RANGES: [KeyRange; 23] = [
     ("bulk_viscosity", 0.0, 1e13, "Pa s"),
     ("kernel_cutoff", 1.0, 6.0, "smoothing lengths"),
     ("sml_ratio_max", 1.0, 100.0, ""),
+    ("sml_aspect_max", 1.0, 16.0, ""),
     ("sml_relaxation", 1e-6, 1.0, ""),
     ("neighbour_skin", 0.0, 3.0, "smoothing lengths"),
     ("cfl", 1e-3, 1.0, ""),
@@ -579,6 +581,7 @@ pub(crate) fn physics(c: &Ctx<'_>, r: RawPhysics, lat_deg: f64) -> Result<DynPar
         shear_viscosity,
         bulk_viscosity,
         sml_ratio_max,
+        sml_aspect_max,
         sml_relaxation,
         neighbour_skin,
         cfl,

@@ -19,8 +19,9 @@
 use rayon::prelude::*;
 
 use super::kernel::Kernel;
-use super::neighbours::CellList;
+use super::neighbours::{CellList, reach_length};
 use super::particles::Particles;
+use super::shape;
 
 /// A regular grid in local metres: node (i, j) at (x0 + i dx, y0 + j dy), row-major from the south.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -74,10 +75,36 @@ pub fn project(
     project_with_coast(p, kernel, grid, min_cover, n_max, &|_, _, _| 1.0, false)
 }
 
-/// Projects the particles onto `grid`; `ice_share(x, y, h)` is the share of a kernel of
-/// smoothing length h centred on the node (x, y) that lies at sea (1 away from land, and where
+/// W of particle `k`'s kernel at separation (dx, dy) from it, zero beyond its support: round
+/// kernels by W(r, h), shaped ones ([`crate::sph::shape`]) by their tensor.
+#[inline]
+pub fn weight(p: &Particles, kernel: &dyn Kernel, k: usize, dx: f64, dy: f64) -> f64 {
+    let s = p.shape[k];
+    if s == shape::ROUND {
+        let r2 = dx * dx + dy * dy;
+        let reach = kernel.support() * p.sml[k];
+        if r2 < reach * reach {
+            kernel.value_and_factor(r2, p.sml[k]).0
+        } else {
+            0.0
+        }
+    } else {
+        shape::value_and_gradient(kernel, dx, dy, shape::tensor(p.sml[k], s)).0
+    }
+}
+
+/// The farthest any particle's kernel reaches, in units of the support (m).
+pub fn longest_reach(p: &Particles) -> f64 {
+    (0..p.len())
+        .map(|k| reach_length(p.sml[k], p.shape[k]))
+        .fold(0.0, f64::max)
+}
+
+/// Projects the particles onto `grid`; `ice_share(x, y, H)` is the share of a kernel of
+/// smoothing tensor H ([h_xx, h_xy, h_yy], m; h I for a round kernel) centred on the node
+/// (x, y) that lies at sea (1 away from land, and where
 /// the node itself is on land if the caller wants it left as summed). M and N at each node are
-/// divided by it, with h the Shepard average of the smoothing lengths of the particles that
+/// divided by it, with H the Shepard average of the smoothing tensors of the particles that
 /// reach the node; N, and the weight sum that decides whether the ice covers the node, only if
 /// `volumes_have_land` (the particles' M = m/volume was summed with the land's share, as the
 /// model's density stage does; a bare sum is short near the coast by the particle's own share,
@@ -88,12 +115,10 @@ pub fn project_with_coast(
     grid: Grid2,
     min_cover: f64,
     n_max: f64,
-    ice_share: &(dyn Fn(f64, f64, f64) -> f64 + Sync),
+    ice_share: &(dyn Fn(f64, f64, [f64; 3]) -> f64 + Sync),
     volumes_have_land: bool,
 ) -> Gridded {
-    let support = kernel.support();
-    let h_max = p.sml.iter().copied().fold(0.0, f64::max);
-    let cells = CellList::build(&p.x, &p.y, support * h_max);
+    let cells = CellList::build(&p.x, &p.y, kernel.support() * longest_reach(p));
     // Per node: the sums [M, N, Σ vol, Σ vol h_thick, Σ vol u, Σ vol v] and the weight that
     // decides the cover.
     let rows: Vec<Vec<([f64; 6], f64)>> = (0..grid.ny)
@@ -106,13 +131,10 @@ pub fn project_with_coast(
                     if p.is_empty() {
                         return (acc, 0.0);
                     }
-                    let mut sml = 0.0;
+                    let mut sml = [0.0; 3];
                     cells.for_each_near(gx, gy, |k| {
-                        let (dx, dy) = (gx - p.x[k], gy - p.y[k]);
-                        let r2 = dx * dx + dy * dy;
-                        let reach = support * p.sml[k];
-                        if r2 < reach * reach {
-                            let w = kernel.value_and_factor(r2, p.sml[k]).0;
+                        let w = weight(p, kernel, k, gx - p.x[k], gy - p.y[k]);
+                        if w > 0.0 {
                             let vol = p.mass[k] / p.dens[k] * w;
                             acc[0] += p.mass[k] * w;
                             acc[1] += vol * p.conc[k];
@@ -120,12 +142,15 @@ pub fn project_with_coast(
                             acc[3] += vol * p.thickness[k];
                             acc[4] += vol * p.u[k];
                             acc[5] += vol * p.v[k];
-                            sml += vol * p.sml[k];
+                            let hm = shape::tensor(p.sml[k], p.shape[k]);
+                            for (a, b) in sml.iter_mut().zip(hm) {
+                                *a += vol * b;
+                            }
                         }
                     });
                     let mut cover = acc[2];
                     let share = if acc[2] > 0.0 {
-                        ice_share(gx, gy, sml / acc[2])
+                        ice_share(gx, gy, sml.map(|v| v / acc[2]))
                     } else {
                         1.0
                     };
@@ -169,12 +194,10 @@ pub fn project_values(
     min_cover: f64,
     f: &[f64],
 ) -> Vec<Option<f64>> {
-    let support = kernel.support();
-    let h_max = p.sml.iter().copied().fold(0.0, f64::max);
     if p.is_empty() {
         return vec![None; grid.nx * grid.ny];
     }
-    let cells = CellList::build(&p.x, &p.y, support * h_max);
+    let cells = CellList::build(&p.x, &p.y, kernel.support() * longest_reach(p));
     (0..grid.ny)
         .into_par_iter()
         .flat_map_iter(|j| {
@@ -183,11 +206,9 @@ pub fn project_values(
                 let (gx, gy) = grid.node(i, j);
                 let (mut wsum, mut fsum) = (0.0, 0.0);
                 cells.for_each_near(gx, gy, |k| {
-                    let (dx, dy) = (gx - p.x[k], gy - p.y[k]);
-                    let r2 = dx * dx + dy * dy;
-                    let reach = support * p.sml[k];
-                    if r2 < reach * reach {
-                        let w = kernel.value_and_factor(r2, p.sml[k]).0 * p.mass[k] / p.dens[k];
+                    let w = weight(p, kernel, k, gx - p.x[k], gy - p.y[k]);
+                    if w > 0.0 {
+                        let w = w * p.mass[k] / p.dens[k];
                         wsum += w;
                         fsum += w * f[k];
                     }

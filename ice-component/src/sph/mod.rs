@@ -7,13 +7,15 @@
 //! - [`neighbours`]: cell lists and the deterministic once-per-pair neighbour list;
 //! - [`sweep`]: deterministic parallel sweeps computing each pair interaction once;
 //! - [`density`]: eq. 15-17 and eq. 7;
-//! - [`interpolate`]: particle fields projected onto a regular grid (eq. 2, 15).
+//! - [`interpolate`]: particle fields projected onto a regular grid (eq. 2, 15);
+//! - [`shape`]: anisotropic (ellipsoidal) kernels that follow the deformation (ASPH).
 
 pub mod density;
 pub mod interpolate;
 pub mod kernel;
 pub mod neighbours;
 pub mod particles;
+pub mod shape;
 pub mod sweep;
 
 pub use kernel::{Kernel, KernelChoice};

@@ -6,15 +6,17 @@
 //! per-particle sum visits its pairs in stored order — so the results are bit-identical for any
 //! number of threads.
 //!
-//! Pair (i, j) with i < j stores W(r, h_ij) and F with ∇_i W = F (r_i − r_j), for the
-//! symmetrised smoothing length h_ij = (h_i + h_j)/2 (momentum-conserving: ∇_j W = −∇_i W).
-//! The pairs are kept as a structure of arrays (indices, W, F), sorted by i, so a pass reads
+//! Pair (i, j) with i < j stores W(r, h_ij) and ∇_i W = F (r_i − r_j), for the symmetrised
+//! smoothing length h_ij = (h_i + h_j)/2 (momentum-conserving: ∇_j W = −∇_i W); with
+//! anisotropic kernels ([`crate::sph::shape`]), W and ∇_i W of the symmetrised tensor
+//! H_ij = (H_i + H_j)/2. The pairs are kept as a structure of arrays (indices, W, ∇W), sorted by i, so a pass reads
 //! only the columns it needs and the kernel values can be rewritten while the indices are
 //! shared ([`crate::sph::sweep`]).
 
 use rayon::prelude::*;
 
 use super::kernel::Kernel;
+use super::shape;
 
 /// Particles binned into square cells.
 #[derive(Clone, Debug)]
@@ -131,10 +133,20 @@ pub struct Pair {
     pub j: u32,
     /// W(|r_i − r_j|, h_ij), 1/m².
     pub w: f64,
-    /// F with ∇_k W = F (r_k − r_other) for either particle k of the pair, 1/m⁴ (the
-    /// separation is recomputed from the positions where it is needed, and a − b = −(b − a)
-    /// exactly keeps the two sides antisymmetric).
-    pub f: f64,
+    /// ∇_i W, 1/m³ (∇_j W = −∇_i W exactly).
+    pub g: [f64; 2],
+}
+
+impl Pair {
+    /// ∇_k W for particle `k` of the pair (the lower one: `g`; the higher: −`g`).
+    #[inline]
+    pub fn gradient_at(&self, k: usize) -> [f64; 2] {
+        if k == self.i as usize {
+            self.g
+        } else {
+            [-self.g[0], -self.g[1]]
+        }
+    }
 }
 
 /// The pairs of a particle set, with per-particle indices into them.
@@ -153,8 +165,10 @@ pub struct PairList {
     pub j: Vec<u32>,
     /// Kernel value of each pair, 1/m² (see [`Pair::w`]).
     pub w: Vec<f64>,
-    /// Gradient factor of each pair, 1/m⁴ (see [`Pair::f`]).
-    pub f: Vec<f64>,
+    /// ∂W/∂x_i of each pair, 1/m³ (see [`Pair::g`]).
+    pub gx: Vec<f64>,
+    /// ∂W/∂y_i of each pair, 1/m³.
+    pub gy: Vec<f64>,
     /// `own[k]..own[k + 1]`: the pairs whose `i` is k.
     own: Vec<u32>,
     /// `rev_start[k]..rev_start[k + 1]` indexes `rev`: the pairs whose `j` is k, ascending.
@@ -201,8 +215,10 @@ pub struct PairState {
     pub j: Vec<u32>,
     /// Kernel value of each pair.
     pub w: Vec<f64>,
-    /// Gradient factor of each pair.
-    pub f: Vec<f64>,
+    /// ∂W/∂x_i of each pair.
+    pub gx: Vec<f64>,
+    /// ∂W/∂y_i of each pair.
+    pub gy: Vec<f64>,
     /// Positions and smoothing lengths at the build.
     pub built: Vec<[f64; 3]>,
     /// Skin, m.
@@ -218,7 +234,8 @@ impl PairList {
             i: self.i.clone(),
             j: self.j.clone(),
             w: self.w.clone(),
-            f: self.f.clone(),
+            gx: self.gx.clone(),
+            gy: self.gy.clone(),
             built: self.built.clone(),
             skin: self.skin,
             inside: self.inside,
@@ -231,12 +248,13 @@ impl PairList {
     /// or not lower < higher < n, a skin or a value that is not finite.
     pub fn from_state(s: PairState, n: usize) -> Result<PairList, String> {
         let m = s.i.len();
-        if s.j.len() != m || s.w.len() != m || s.f.len() != m {
+        if s.j.len() != m || s.w.len() != m || s.gx.len() != m || s.gy.len() != m {
             return Err(format!(
-                "the pair arrays have {m}, {}, {} and {} entries",
+                "the pair arrays have {m}, {}, {}, {} and {} entries",
                 s.j.len(),
                 s.w.len(),
-                s.f.len()
+                s.gx.len(),
+                s.gy.len()
             ));
         }
         if m == 0 && s.built.is_empty() {
@@ -261,7 +279,8 @@ impl PairList {
         if !(s.skin.is_finite()
             && s.skin >= 0.0
             && finite(&s.w)
-            && finite(&s.f)
+            && finite(&s.gx)
+            && finite(&s.gy)
             && s.built.iter().all(|b| finite(b)))
         {
             return Err("a kernel value, position or the skin is not finite".into());
@@ -271,7 +290,8 @@ impl PairList {
             i: s.i,
             j: s.j,
             w: s.w,
-            f: s.f,
+            gx: s.gx,
+            gy: s.gy,
             own,
             rev_start,
             rev,
@@ -315,10 +335,13 @@ impl Drift {
     }
 }
 
+/// A pair found by a build: (i, j, W, ∂W/∂x_i, ∂W/∂y_i).
+type Found = (u32, u32, f64, f64, f64);
+
 /// Particles per parallel work item (fixed, so the work split does not depend on threads).
 const CHUNK: usize = 512;
 
-/// Re-evaluates the pairs (`i`, `j`) into (`w`, `f`) at the positions and smoothing lengths
+/// Re-evaluates the pairs (`i`, `j`) into (`w`, `gx`, `gy`) at the positions and smoothing lengths
 /// given; returns how many are within the support. One straight loop over the pair columns,
 /// so that it vectorises (the indices are clamped into range, which every stored index already
 /// is, so the loop carries no bounds check; the kernel is branch-free).
@@ -328,7 +351,8 @@ fn refresh_span<K: Kernel + ?Sized>(
     i: &[u32],
     j: &[u32],
     w: &mut [f64],
-    f: &mut [f64],
+    gx: &mut [f64],
+    gy: &mut [f64],
     x: &[f64],
     y: &[f64],
     sml: &[f64],
@@ -341,7 +365,13 @@ fn refresh_span<K: Kernel + ?Sized>(
     let (x, y, sml) = (&x[..n], &y[..n], &sml[..n]);
     let support = kernel.support();
     let mut inside = 0usize;
-    for (((&a, &b), wq), fq) in i.iter().zip(j).zip(w.iter_mut()).zip(f.iter_mut()) {
+    for ((((&a, &b), wq), gxq), gyq) in i
+        .iter()
+        .zip(j)
+        .zip(w.iter_mut())
+        .zip(gx.iter_mut())
+        .zip(gy.iter_mut())
+    {
         let (a, b) = ((a as usize).min(last), (b as usize).min(last));
         let (dx, dy) = (x[a] - x[b], y[a] - y[b]);
         let r2 = dx * dx + dy * dy;
@@ -350,7 +380,8 @@ fn refresh_span<K: Kernel + ?Sized>(
         let reach = support * h;
         let within = r2 < reach * reach;
         *wq = if within { wv } else { 0.0 };
-        *fq = if within { fv } else { 0.0 };
+        *gxq = if within { fv * dx } else { 0.0 };
+        *gyq = if within { fv * dy } else { 0.0 };
         // Wrapping: an overflow check would stop the loop from vectorising (the count is
         // at most the number of pairs).
         inside = inside.wrapping_add(usize::from(within));
@@ -371,13 +402,14 @@ macro_rules! refresh_span_with {
             i: &[u32],
             j: &[u32],
             w: &mut [f64],
-            f: &mut [f64],
+            gx: &mut [f64],
+            gy: &mut [f64],
             x: &[f64],
             y: &[f64],
             sml: &[f64],
             kernel: &K,
         ) -> usize {
-            refresh_span(i, j, w, f, x, y, sml, kernel)
+            refresh_span(i, j, w, gx, gy, x, y, sml, kernel)
         }
     };
 }
@@ -424,6 +456,13 @@ impl Simd {
     }
 }
 
+/// The length that bounds how far a kernel of smoothing length `h` and shape `s` reaches, in
+/// units of the support: h times S's longer axis (h itself for a round kernel).
+#[inline]
+pub fn reach_length(h: f64, s: [f64; 3]) -> f64 {
+    h * shape::axes(s).1
+}
+
 /// Kernel value and factor within the support, zero beyond (a pair held in the skin).
 #[inline(always)]
 pub fn evaluate<K: Kernel + ?Sized>(kernel: &K, r2: f64, h: f64) -> (f64, f64) {
@@ -450,27 +489,67 @@ impl PairList {
         kernel: &K,
         skin: f64,
     ) -> PairList {
+        PairList::build_inner(x, y, sml, None, kernel, skin)
+    }
+
+    /// [`PairList::build_with_skin`] with anisotropic kernels of shapes `shape`
+    /// ([`crate::sph::shape`]): the pairs within support·(ℓ_i + ℓ_j)/2 + `skin`, ℓ = h times
+    /// the longer axis of S (which bounds the pair tensor's longer axis), each evaluated with
+    /// H_ij. The list records ℓ as the smoothing length it was built at, so
+    /// [`PairList::is_stale`] must be given ℓ ([`reach_length`]).
+    pub fn build_shaped<K: Kernel + ?Sized>(
+        x: &[f64],
+        y: &[f64],
+        sml: &[f64],
+        shape: &[[f64; 3]],
+        kernel: &K,
+        skin: f64,
+    ) -> PairList {
+        PairList::build_inner(x, y, sml, Some(shape), kernel, skin)
+    }
+
+    fn build_inner<K: Kernel + ?Sized>(
+        x: &[f64],
+        y: &[f64],
+        sml: &[f64],
+        shape: Option<&[[f64; 3]]>,
+        kernel: &K,
+        skin: f64,
+    ) -> PairList {
         let n = x.len();
         let support = kernel.support();
-        let h_max = sml.iter().copied().fold(0.0, f64::max);
+        let len: Vec<f64> = match shape {
+            Some(s) => (0..n).map(|k| reach_length(sml[k], s[k])).collect(),
+            None => sml.to_vec(),
+        };
+        let h_max = len.iter().copied().fold(0.0, f64::max);
         let cells = CellList::build(x, y, support * h_max + skin);
-        let chunks: Vec<Vec<(u32, u32, f64, f64)>> = (0..n.div_ceil(CHUNK))
+        let chunks: Vec<Vec<Found>> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
                 let mut out = Vec::with_capacity(CHUNK * 16);
                 for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let (xi, yi, hi) = (x[i], y[i], sml[i]);
+                    let (xi, yi, hi) = (x[i], y[i], len[i]);
                     cells.for_each_near(xi, yi, |j| {
                         if j <= i {
                             return;
                         }
                         let (dx, dy) = (xi - x[j], yi - y[j]);
                         let r2 = dx * dx + dy * dy;
-                        let h = 0.5 * (hi + sml[j]);
+                        let h = 0.5 * (hi + len[j]);
                         let reach = support * h + skin;
                         if r2 < reach * reach {
-                            let (w, f) = evaluate(kernel, r2, h);
-                            out.push((i as u32, j as u32, w, f));
+                            let (w, g) = match shape {
+                                Some(s) => {
+                                    let hm = shape::pair_tensor(sml[i], s[i], sml[j], s[j]);
+                                    shape::value_and_gradient(kernel, dx, dy, hm)
+                                }
+                                None => {
+                                    let (w, f) = evaluate(kernel, r2, h);
+                                    (w, [f * dx, f * dy])
+                                }
+                            };
+                            out.push((i as u32, j as u32, w, g[0], g[1]));
                         }
                     });
                 }
@@ -479,12 +558,14 @@ impl PairList {
             .collect();
         let total: usize = chunks.iter().map(Vec::len).sum();
         let (mut pi, mut pj) = (Vec::with_capacity(total), Vec::with_capacity(total));
-        let (mut pw, mut pf) = (Vec::with_capacity(total), Vec::with_capacity(total));
-        for (i, j, w, f) in chunks.into_iter().flatten() {
+        let mut pw = Vec::with_capacity(total);
+        let (mut gx, mut gy) = (Vec::with_capacity(total), Vec::with_capacity(total));
+        for (i, j, w, a, b) in chunks.into_iter().flatten() {
             pi.push(i);
             pj.push(j);
             pw.push(w);
-            pf.push(f);
+            gx.push(a);
+            gy.push(b);
         }
         let (own, rev_start, rev) = indices(&pi, &pj, n);
         let inside = pw.iter().filter(|&&w| w > 0.0).count();
@@ -492,11 +573,12 @@ impl PairList {
             i: pi,
             j: pj,
             w: pw,
-            f: pf,
+            gx,
+            gy,
             own,
             rev_start,
             rev,
-            built: (0..n).map(|k| [x[k], y[k], sml[k]]).collect(),
+            built: (0..n).map(|k| [x[k], y[k], len[k]]).collect(),
             skin,
             inside,
         }
@@ -571,23 +653,57 @@ impl PairList {
         kernel: &K,
     ) {
         let simd = simd.min(Simd::detect());
-        // One piece per sweep range: each thread then tends to refresh the pairs it sums.
+        self.refresh_by(|i, j, w, gx, gy| match simd {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `simd` is AVX-512 only if the processor supports it (checked above).
+            Simd::Avx512 => unsafe { refresh_span_avx512(i, j, w, gx, gy, x, y, sml, kernel) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `simd` is AVX2 only if the processor supports it (checked above).
+            Simd::Avx2 => unsafe { refresh_span_avx2(i, j, w, gx, gy, x, y, sml, kernel) },
+            _ => refresh_span(i, j, w, gx, gy, x, y, sml, kernel),
+        });
+    }
+
+    /// Re-evaluates the pairs in pieces, one per sweep range (each thread then tends to refresh
+    /// the pairs it sums): `span(i, j, w, gx, gy)` fills one piece's columns and returns how
+    /// many of its pairs are within the support.
+    fn refresh_by(
+        &mut self,
+        span: impl Fn(&[u32], &[u32], &mut [f64], &mut [f64], &mut [f64]) -> usize + Sync,
+    ) {
         let ranges = super::sweep::ranges(self.built.len());
         let spans: Vec<_> = ranges.iter().map(|r| self.own_span(r.clone())).collect();
         let pieces: Vec<_> = spans
             .iter()
             .map(|s| (&self.i[s.clone()], &self.j[s.clone()]))
             .zip(super::sweep::split(&mut self.w, &spans))
-            .zip(super::sweep::split(&mut self.f, &spans))
+            .zip(super::sweep::split(&mut self.gx, &spans))
+            .zip(super::sweep::split(&mut self.gy, &spans))
             .collect();
-        self.inside = super::sweep::sum_pieces(pieces, |(((i, j), w), f)| match simd {
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `simd` is AVX-512 only if the processor supports it (checked above).
-            Simd::Avx512 => unsafe { refresh_span_avx512(i, j, w, f, x, y, sml, kernel) },
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `simd` is AVX2 only if the processor supports it (checked above).
-            Simd::Avx2 => unsafe { refresh_span_avx2(i, j, w, f, x, y, sml, kernel) },
-            _ => refresh_span(i, j, w, f, x, y, sml, kernel),
+        self.inside =
+            super::sweep::sum_pieces(pieces, |((((i, j), w), gx), gy)| span(i, j, w, gx, gy));
+    }
+
+    /// [`PairList::refresh`] with anisotropic kernels: each pair evaluated with the tensor
+    /// H_ij = (sml_i S_i + sml_j S_j)/2 ([`crate::sph::shape`]).
+    pub fn refresh_shaped<K: Kernel + ?Sized>(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        sml: &[f64],
+        shape: &[[f64; 3]],
+        kernel: &K,
+    ) {
+        self.refresh_by(|i, j, w, gx, gy| {
+            let mut inside = 0;
+            for q in 0..i.len() {
+                let (a, b) = (i[q] as usize, j[q] as usize);
+                let hm = shape::pair_tensor(sml[a], shape[a], sml[b], shape[b]);
+                let (wv, g) = shape::value_and_gradient(kernel, x[a] - x[b], y[a] - y[b], hm);
+                (w[q], gx[q], gy[q]) = (wv, g[0], g[1]);
+                inside += usize::from(wv > 0.0);
+            }
+            inside
         });
     }
 
@@ -633,7 +749,7 @@ impl PairList {
             i: self.i[q],
             j: self.j[q],
             w: self.w[q],
-            f: self.f[q],
+            g: [self.gx[q], self.gy[q]],
         }
     }
 

@@ -26,6 +26,9 @@ pub struct Particles {
     pub sml: Vec<f64>,
     /// Initial smoothing length h0 of eq. 7, m.
     pub sml0: Vec<f64>,
+    /// Shape S of the kernel, [s_xx, s_xy, s_yy] (determinant 1; [1, 0, 1] round): the
+    /// smoothing tensor is `sml` · S ([`crate::sph::shape`]).
+    pub shape: Vec<[f64; 3]>,
     /// Ice mass per unit area M (eq. 15), kg/m².
     pub dens: Vec<f64>,
     /// M0 of eq. 7 (the mass density when the particle was seeded), kg/m².
@@ -69,6 +72,7 @@ impl Particles {
         self.conc.push(conc);
         self.sml.push(sml);
         self.sml0.push(sml);
+        self.shape.push(super::shape::ROUND);
         self.dens.push(0.0);
         self.dens0.push(0.0);
         self.elastic.push([0.0; 3]);
@@ -136,6 +140,7 @@ impl Particles {
         squeeze(&mut self.conc, keep);
         squeeze(&mut self.sml, keep);
         squeeze(&mut self.sml0, keep);
+        squeeze(&mut self.shape, keep);
         squeeze(&mut self.dens, keep);
         squeeze(&mut self.dens0, keep);
         squeeze(&mut self.elastic, keep);
