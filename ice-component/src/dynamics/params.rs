@@ -62,7 +62,7 @@ pub struct DynParams {
     /// still set by eq. 7 ([`crate::sph::shape`]). At 3 a pack pushed onto a coast keeps its
     /// rows coupled and the ice against the coast within 10 % of the balance in 8 of 10 cases,
     /// but the first ice to arrive outruns the free drift by up to 22 %, and a step costs about
-    /// three times as much: an option until that is understood (`docs/dynamics.md`).
+    /// 2.5 times as much: an option until that is understood (`docs/dynamics.md`).
     pub sml_aspect_max: f64,
     /// Relaxation θ of the smoothing-length update toward eq. 7 per sub-step (1: eq. 7
     /// literally, which is unstable at ice edges; default 0.25, see
