@@ -40,7 +40,7 @@ use crate::dynamics::wall::{self, CoastWall};
 use crate::sph::density::{self, DensityParams, DensityScratch};
 use crate::sph::interpolate::{Grid2, Gridded, project_with_coast};
 use crate::sph::kernel::{Gaussian, WendlandC2};
-use crate::sph::neighbours::{Drift, PairState, reach_length};
+use crate::sph::neighbours::{Drift, PairState};
 use crate::sph::shape;
 use crate::sph::{Kernel, KernelChoice, PairList, Particles, sweep};
 
@@ -343,16 +343,14 @@ impl Dynamics {
                 Some(d) if self.pairs.built_for() == p.len() => {
                     self.pairs.is_stale_after(&d, self.kernel.support())
                 }
-                _ if self.shaped() => {
+                _ => {
+                    // The list records each kernel's reach length (h for a round one).
                     let reach: Vec<f64> = (0..p.len())
-                        .map(|k| reach_length(p.sml[k], p.shape[k]))
+                        .map(|k| shape::reach_length(p.sml[k], p.shape[k]))
                         .collect();
                     self.pairs
                         .is_stale(&p.x, &p.y, &reach, self.kernel.support())
                 }
-                _ => self
-                    .pairs
-                    .is_stale(&p.x, &p.y, &p.sml, self.kernel.support()),
             };
         // The concrete kernel, so its evaluation inlines into the pair loops.
         fn update<K: Kernel>(d: &mut Dynamics, p: &Particles, k: &K, stale: bool) {
@@ -452,12 +450,8 @@ impl Dynamics {
                 .into_par_iter()
                 .with_min_len(256)
                 .map(|i| {
-                    let l = if p.shape[i] == shape::ROUND {
-                        w.land_under_kernel(mask, k, p.x[i], p.y[i], p.sml[i])
-                    } else {
-                        let hm = shape::tensor(p.sml[i], p.shape[i]);
-                        w.land_under_tensor(mask, k, p.x[i], p.y[i], hm)
-                    };
+                    let hm = shape::tensor(p.sml[i], p.shape[i]);
+                    let l = w.land_under_tensor(mask, k, p.x[i], p.y[i], hm);
                     (wall::ice_share(l.fraction), l.gradient)
                 })
                 .unzip_into_vecs(share, gradient);
@@ -476,15 +470,10 @@ impl Dynamics {
     /// and on land (a land node is left as summed).
     pub fn ice_share_at(&self, x: f64, y: f64, hm: [f64; 3]) -> f64 {
         match (&self.wall, self.domain.mask.as_ref()) {
-            (Some(w), Some(mask)) if !self.domain.is_land(x, y) => {
-                let k = self.kernel.as_ref();
-                let l = if hm[1] == 0.0 && hm[0] == hm[2] {
-                    w.land_under_kernel(mask, k, x, y, hm[0])
-                } else {
-                    w.land_under_tensor(mask, k, x, y, hm)
-                };
-                wall::ice_share(l.fraction)
-            }
+            (Some(w), Some(mask)) if !self.domain.is_land(x, y) => wall::ice_share(
+                w.land_under_tensor(mask, self.kernel.as_ref(), x, y, hm)
+                    .fraction,
+            ),
             _ => 1.0,
         }
     }
@@ -563,12 +552,7 @@ impl Dynamics {
         let aspect = self.params.sml_aspect_max;
         let (pairs, vol, land) = (&self.pairs, &self.vol, &self.land_gradient);
         let (conc, thickness, dens) = (&p.conc, &p.thickness, &p.dens);
-        let moving = Kinematics {
-            x: &p.x,
-            y: &p.y,
-            u: &p.u,
-            v: &p.v,
-        };
+        let moving = Kinematics { u: &p.u, v: &p.v };
         sweep::sum_pieces(pieces, |(((((r, elastic), stress), sm), acc), shapes)| {
             let mut yielding = 0;
             velocity_gradient_sweep(moving, pairs, vol, r, acc, |o, k, mut grad| {
@@ -722,7 +706,12 @@ impl Dynamics {
                             tau,
                             !domain.contains(pos[0], pos[1]),
                             finite,
-                            pairs.drift_of(k, pos[0], pos[1], reach_length(sml[k], shapes[k])),
+                            pairs.drift_of(
+                                k,
+                                pos[0],
+                                pos[1],
+                                shape::reach_length(sml[k], shapes[k]),
+                            ),
                         ),
                     );
                 }

@@ -195,14 +195,9 @@ fn internal_forces_sum_to_zero_with(aspect: f64) {
         parts.v[k] = 0.3 * (lcg(&mut rng) - 0.5);
         parts.thickness[k] = 0.1 + 0.5 * lcg(&mut rng);
         if aspect > 1.0 {
-            // Axes √μ and 1/√μ at angle θ: S = R diag(√μ, 1/√μ) Rᵀ.
+            // Axes √μ and 1/√μ at angle θ.
             let (mu, th) = (1.0 + (aspect - 1.0) * lcg(&mut rng), 3.2 * lcg(&mut rng));
-            let (a, b, c, sn) = (mu.sqrt(), 1.0 / mu.sqrt(), th.cos(), th.sin());
-            parts.shape[k] = [
-                a * c * c + b * sn * sn,
-                (a - b) * c * sn,
-                a * sn * sn + b * c * c,
-            ];
+            parts.shape[k] = ice_component::sph::shape::along(mu.sqrt(), th);
         }
     }
     let mut d = Dynamics::new(params.clone(), big_open_domain()).unwrap();

@@ -67,7 +67,7 @@ fn an_ellipse_fitted_to_a_compacted_lattice_gives_its_density() {
     assert!((0.0735..0.0755).contains(&e_round), "round: {e_round}");
 }
 
-/// W of a rotated ellipse at known points: with S = R(θ) diag(a, 1/a) R(θ)ᵀ, a point at
+/// W of a rotated ellipse at known points: with S = R(θ) diag(a, 1/a) R(θ)ᵀ ([`shape::along`]), a point at
 /// distance d along the long axis has |H⁻¹ r| = d/(h a), one along the short axis d a/h; so
 /// W = e^{−η²}/(π h²) there (to 1e-14). The mirror-image ellipse (θ → −θ, the sign of s_xy)
 /// would swap the two.
@@ -76,12 +76,7 @@ fn a_rotated_ellipse_has_its_axes_where_its_shape_says() {
     let k = Gaussian::new(3.0);
     let (h, a, th, d) = (600.0f64, 1.5f64, 0.6f64, 700.0);
     let (c, sn) = (th.cos(), th.sin());
-    let s = [
-        a * c * c + sn * sn / a,
-        (a - 1.0 / a) * c * sn,
-        a * sn * sn + c * c / a,
-    ];
-    let hm = shape::tensor(h, s);
+    let hm = shape::tensor(h, shape::along(a, th));
     for (r, eta) in [
         ((d * c, d * sn), d / (h * a)),
         ((-d * sn, d * c), d * a / h),
@@ -98,15 +93,7 @@ fn a_rotated_ellipse_has_its_axes_where_its_shape_says() {
 #[test]
 fn the_shaped_pair_list_holds_every_pair_within_the_support() {
     let k = Gaussian::new(3.0);
-    let th = 0.6f64;
-    let (a, b) = (2f64.sqrt(), 1.0 / 2f64.sqrt());
-    let (c, sn) = (th.cos(), th.sin());
-    let s = [
-        a * c * c + b * sn * sn,
-        (a - b) * c * sn,
-        a * sn * sn + b * c * c,
-    ];
-    let p = lattice(400.0, 700.0, 600.0, s, 1.0e7);
+    let p = lattice(400.0, 700.0, 600.0, shape::along(2f64.sqrt(), 0.6), 1.0e7);
     let mut pairs = PairList::build_shaped(&p.x, &p.y, &p.sml, &p.shape, &k, 0.0);
     let mut found = 0;
     for i in 0..p.len() {

@@ -203,7 +203,7 @@ impl Deposit {
         d.start.push(0);
         for k in 0..p.len() {
             let (x, y) = (p.x[k], p.y[k]);
-            let reach = support * crate::sph::neighbours::reach_length(p.sml[k], p.shape[k]);
+            let reach = support * crate::sph::shape::reach_length(p.sml[k], p.shape[k]);
             let i0 = ((x - reach - gp.x0) / gp.dx).ceil().max(0.0) as usize;
             let i1 = ((x + reach - gp.x0) / gp.dx)
                 .floor()

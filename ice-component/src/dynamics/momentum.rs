@@ -13,14 +13,11 @@ use std::ops::Range;
 
 use crate::sph::{PairList, Particles, sweep};
 
-/// Positions and velocities of the particles: what the velocity gradient reads (a view, so
-/// the stress arrays of the same particle set can be written in the same pass).
+/// Velocities of the particles: what the velocity gradient reads besides the pairs' kernel
+/// gradients (a view, so the stress arrays of the same particle set can be written in the
+/// same pass).
 #[derive(Clone, Copy, Debug)]
 pub struct Kinematics<'a> {
-    /// Positions, m.
-    pub x: &'a [f64],
-    /// Positions, m.
-    pub y: &'a [f64],
     /// Velocities, m/s.
     pub u: &'a [f64],
     /// Velocities, m/s.

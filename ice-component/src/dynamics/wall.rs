@@ -142,8 +142,9 @@ impl CoastWall {
         })
     }
 
-    /// [`CoastWall::land_under_kernel`] for an anisotropic kernel of smoothing tensor `hm`
-    /// ([`crate::sph::shape`]): the parts are at most half the shorter axis across.
+    /// [`CoastWall::land_under_kernel`] for a kernel of smoothing tensor `hm`
+    /// ([`crate::sph::shape`]; a round one, h I, is [`CoastWall::land_under_kernel`] itself): the
+    /// parts are at most half the shorter axis across.
     pub fn land_under_tensor<K: Kernel + ?Sized>(
         &self,
         mask: &LandMask,
@@ -152,6 +153,9 @@ impl CoastWall {
         y: f64,
         hm: [f64; 3],
     ) -> LandUnder {
+        if hm[1] == 0.0 && hm[0] == hm[2] {
+            return self.land_under_kernel(mask, kernel, x, y, hm[0]);
+        }
         let (short, long) = crate::sph::shape::axes(hm);
         let reach = kernel.support() * long;
         self.land_under(mask, x, y, reach, short, |rx, ry| {

@@ -19,7 +19,7 @@
 use rayon::prelude::*;
 
 use super::kernel::Kernel;
-use super::neighbours::{CellList, reach_length};
+use super::neighbours::CellList;
 use super::particles::Particles;
 use super::shape;
 
@@ -96,7 +96,7 @@ pub fn weight(p: &Particles, kernel: &dyn Kernel, k: usize, dx: f64, dy: f64) ->
 /// The farthest any particle's kernel reaches, in units of the support (m).
 pub fn longest_reach(p: &Particles) -> f64 {
     (0..p.len())
-        .map(|k| reach_length(p.sml[k], p.shape[k]))
+        .map(|k| shape::reach_length(p.sml[k], p.shape[k]))
         .fold(0.0, f64::max)
 }
 

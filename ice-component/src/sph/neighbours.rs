@@ -456,13 +456,6 @@ impl Simd {
     }
 }
 
-/// The length that bounds how far a kernel of smoothing length `h` and shape `s` reaches, in
-/// units of the support: h times S's longer axis (h itself for a round kernel).
-#[inline]
-pub fn reach_length(h: f64, s: [f64; 3]) -> f64 {
-    h * shape::axes(s).1
-}
-
 /// Kernel value and factor within the support, zero beyond (a pair held in the skin).
 #[inline(always)]
 pub fn evaluate<K: Kernel + ?Sized>(kernel: &K, r2: f64, h: f64) -> (f64, f64) {
@@ -496,7 +489,7 @@ impl PairList {
     /// ([`crate::sph::shape`]): the pairs within support·(ℓ_i + ℓ_j)/2 + `skin`, ℓ = h times
     /// the longer axis of S (which bounds the pair tensor's longer axis), each evaluated with
     /// H_ij. The list records ℓ as the smoothing length it was built at, so
-    /// [`PairList::is_stale`] must be given ℓ ([`reach_length`]).
+    /// [`PairList::is_stale`] must be given ℓ ([`shape::reach_length`]).
     pub fn build_shaped<K: Kernel + ?Sized>(
         x: &[f64],
         y: &[f64],
@@ -519,7 +512,7 @@ impl PairList {
         let n = x.len();
         let support = kernel.support();
         let len: Vec<f64> = match shape {
-            Some(s) => (0..n).map(|k| reach_length(sml[k], s[k])).collect(),
+            Some(s) => (0..n).map(|k| shape::reach_length(sml[k], s[k])).collect(),
             None => sml.to_vec(),
         };
         let h_max = len.iter().copied().fold(0.0, f64::max);

@@ -35,6 +35,25 @@ pub fn pair_tensor(hi: f64, si: [f64; 3], hj: f64, sj: [f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// The shape with axis `long` (≥ 1) at `angle` (radians, anticlockwise from x) and 1/`long`
+/// across it: R diag(long, 1/long) Rᵀ.
+pub fn along(long: f64, angle: f64) -> [f64; 3] {
+    let (a, b) = (long, 1.0 / long);
+    let (c, s) = (angle.cos(), angle.sin());
+    [
+        a * c * c + b * s * s,
+        (a - b) * c * s,
+        a * s * s + b * c * c,
+    ]
+}
+
+/// The length that bounds how far a kernel of smoothing length `h` and shape `s` reaches, in
+/// units of the support: h times S's longer axis (h itself for a round kernel).
+#[inline]
+pub fn reach_length(h: f64, s: [f64; 3]) -> f64 {
+    h * axes(s).1
+}
+
 /// The shorter and longer semi-axis of S (eigenvalues 1/λ and λ, λ ≥ 1).
 #[inline]
 pub fn axes(s: [f64; 3]) -> (f64, f64) {
