@@ -592,12 +592,19 @@ impl Dynamics {
         if !self.land_gradient.is_empty() {
             let (share, gradient) = (&self.land_share, &self.land_gradient);
             let (sm, dens) = (&self.s_over_m2, &p.dens);
+            let av_w = q.coast_viscosity * av;
+            let (u, v, sml) = (&p.u, &p.v, &p.sml);
             self.acc
                 .par_iter_mut()
                 .with_min_len(1024)
                 .enumerate()
                 .for_each(|(k, a)| {
-                    *a = wall::with_land(*a, dens[k], sm[k], share[k], gradient[k]);
+                    let mut pairs = *a;
+                    if av_w > 0.0 {
+                        let w = wall::viscosity_term([u[k], v[k]], gradient[k], sml[k], av_w);
+                        pairs = [pairs[0] + w[0], pairs[1] + w[1]];
+                    }
+                    *a = wall::with_land(pairs, dens[k], sm[k], share[k], gradient[k]);
                 });
         }
     }

@@ -64,20 +64,23 @@ fn a_pack_pushed_onto_a_coast_settles_at_the_balance_of_wind_and_strength() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-/// The matrix with ellipsoidal kernels (`sml_aspect_max` = 3, an option, off by default;
-/// `docs/dynamics.md`, "Ellipsoidal kernels"): each kernel follows the deformation, so the
-/// compacted pack's kernels still reach the next row across. It brings the kilometre against
-/// the coast within 10 % in 8 of the 10 cases (12.3 and 14.3 % at 15 and 25 m/s ramped) and
-/// the rows at 5 and 10 m/s within 5 %, but the first particles to reach the coast in the
-/// ramped 15-25 m/s cases outrun the free drift by 14-22 %, past the bar. So it is not the
-/// default yet. Held to the bounds it met (run on 2026-12-24), so that the next change to it
-/// can be judged; about 12 minutes on two cores, so not in the suite:
+/// The matrix with ellipsoidal kernels (`sml_aspect_max` = 3) and the coast's share of the
+/// artificial viscosity (`coast_viscosity` = 1), two options, off by default
+/// (`docs/dynamics.md`, "Ellipsoidal kernels"). Each kernel follows the deformation, so the
+/// compacted pack's kernels still reach the next row across; the mirror damps each particle's
+/// approach to the coast, so the first ice to arrive no longer outruns the free drift (1.05 ×
+/// at most; 1.22 × with ellipses alone). The kilometre against the coast is within 10 % in 8
+/// of the 10 cases (18.0 % at 15 m/s ramped, 10.8 % at 15 m/s sudden), beyond it within 10.8 %;
+/// the rows across differ by 4.9-26 %. So neither is the default yet. Held to the bounds it
+/// met (run on 2026-12-24), so that the next change can be judged; about 12 minutes on two
+/// cores, so not in the suite:
 /// `cargo test --release -p ice-component --test coast_pile_up -- --ignored --nocapture`.
 #[test]
 #[ignore]
-fn the_same_matrix_with_ellipsoidal_kernels() {
+fn the_same_matrix_with_ellipsoidal_kernels_and_the_coasts_viscosity() {
     let p = DynParams {
         sml_aspect_max: 3.0,
+        coast_viscosity: 1.0,
         ..pile_up::params()
     };
     let failures = matrix(&p, &Bounds::ELLIPSES);
@@ -101,12 +104,13 @@ impl Bounds {
         across: 0.25,
         speed: 1.10,
     };
-    /// Ellipsoidal kernels: measured worst 14.3 %, 10.4 %, 24.4 % and 1.22.
+    /// Ellipsoidal kernels with the coast's viscosity: measured worst 18.0 %, 10.8 %, 26.2 %
+    /// and 1.053; the fastest particle held to the bar.
     const ELLIPSES: Bounds = Bounds {
-        profile: 0.16,
+        profile: 0.19,
         beyond: 0.12,
-        across: 0.26,
-        speed: 1.25,
+        across: 0.27,
+        speed: 1.10,
     };
 }
 

@@ -175,6 +175,13 @@ fn scene_errors_name_the_field_value_and_range() {
             ),
             vec!["forcing.tide_period_s = -1", "[60, 10000000] s"],
         ),
+        (
+            text.replace(
+                "kernel_cutoff = 3.0",
+                "kernel_cutoff = 3.0\ncoast_viscosity = -0.5",
+            ),
+            vec!["physics.coast_viscosity = -0.5", "[0, 10]"],
+        ),
     ];
     for (t, needles) in cases {
         let e = parse(&t).unwrap_err();
@@ -182,6 +189,13 @@ fn scene_errors_name_the_field_value_and_range() {
             assert!(e.contains(n), "{e:?} lacks {n:?}");
         }
     }
+    // The coast's viscosity reaches the dynamics' parameters (default 0: none).
+    assert_eq!(parse(&text).unwrap().params.coast_viscosity, 0.0);
+    let on = text.replace(
+        "kernel_cutoff = 3.0",
+        "kernel_cutoff = 3.0\ncoast_viscosity = 1.0",
+    );
+    assert_eq!(parse(&on).unwrap().params.coast_viscosity, 1.0);
 }
 
 /// A mask with a short row is refused with the file and line.

@@ -23,6 +23,9 @@
 //!   which for a uniform normal stress cancels the truncated sum's pull exactly and passes no
 //!   shear (a free-slip wall). (Holding the particle's whole stress instead, shear included,
 //!   was tried: it piles ice into the channel's corners, 2.3 m against 0.22 m.)
+//! - **artificial viscosity** (an option, [`crate::dynamics::params::DynParams::coast_viscosity`]):
+//!   the mirror's share of Monaghan's viscosity damps a particle's approach to the coast
+//!   ([`viscosity_term`]);
 //! - **renormalisation**: the internal acceleration, pair sum and mirror term together, is
 //!   divided by 1 − Γ_i (Ferrand et al. 2013's γ_i), so a stress that varies along the coast
 //!   is felt in full, not by the ice's share of the kernel only ([`with_land`]).
@@ -232,6 +235,28 @@ pub fn velocity_gradient_term(vel: [f64; 2], grad: [f64; 2]) -> [f64; 4] {
     [-2.0 * vel[0] * gx, 0.0, 0.0, -2.0 * vel[1] * gy]
 }
 
+/// The mirror's artificial viscosity (m/s², before the division by the ice's share) for a
+/// particle of velocity `vel` (m/s), land gradient `grad` = ∇Γ (1/m) and smoothing length
+/// `sml` (m), with `av` = α_w α c (m/s; 0: none).
+///
+/// Monaghan's viscosity acts between approaching particles as a pressure Π = −α c h̄ μ/M̄,
+/// μ ≈ h̄ V_ij·r_ij/r², whose smooth limit is a bulk viscosity, Π ≈ −α c h ∇·V/M. The mirror
+/// moves with the particle's normal velocity reversed, so its part of ∇·V is the trace of
+/// [`velocity_gradient_term`], D_w = −2 V·∇Γ, negative when the particle approaches the coast.
+/// Then Π_w = −α c h D_w/M, and mirrored like the stress ([`acceleration_term`]) it adds
+/// −Π_w M ∇Γ = α c h D_w ∇Γ, pointing out to sea. Zero when the particle moves along the
+/// coast or away from it, and far from land (∇Γ = 0): free drift is untouched.
+#[inline]
+pub fn viscosity_term(vel: [f64; 2], grad: [f64; 2], sml: f64, av: f64) -> [f64; 2] {
+    let d_w = -2.0 * (vel[0] * grad[0] + vel[1] * grad[1]);
+    if av > 0.0 && d_w < 0.0 {
+        let c = av * sml * d_w;
+        [c * grad[0], c * grad[1]]
+    } else {
+        [0.0, 0.0]
+    }
+}
+
 /// The mirror term of the internal acceleration (m/s²) for a particle of mass density `dens`
 /// (kg/m²) with S/M² = `sm` ([σxx, σyy, σxy] · N h / M², N m³/kg²) and land gradient `grad`
 /// = ∇Γ (1/m). Mirrored
@@ -348,5 +373,31 @@ mod tests {
         let g = velocity_gradient_term([0.1, 0.3], l);
         assert!((g[0] - -2.0 * 0.1 * 3e-4).abs() < 1e-15);
         assert_eq!(&g[1..], &[0.0, 0.0, 0.0]);
+    }
+
+    /// The mirror's viscosity, for land east of the particle (∇Γ = (γ, 0)): approaching at u it
+    /// is α c h (−2 u γ) γ, out to sea and in proportion to u; moving along the coast, away from
+    /// it, or far from land (∇Γ = 0), nothing; a wall on the south side acts on v alone.
+    #[test]
+    fn the_mirror_damps_only_an_approach_to_the_coast() {
+        let (av, h, gamma) = (47.0, 900.0, 4e-4);
+        let a = viscosity_term([0.3, 0.2], [gamma, 0.0], h, av);
+        let want = av * h * (-2.0 * 0.3 * gamma) * gamma;
+        assert!(
+            (a[0] - want).abs() <= 1e-15 * want.abs() && a[0] < 0.0,
+            "{a:?}"
+        );
+        assert_eq!(a[1], 0.0);
+        let twice = viscosity_term([0.6, 0.2], [gamma, 0.0], h, av);
+        assert!((twice[0] - 2.0 * want).abs() <= 1e-15 * want.abs());
+        for vel in [[0.0, 0.5], [-0.3, 0.2]] {
+            assert_eq!(viscosity_term(vel, [gamma, 0.0], h, av), [0.0, 0.0]);
+        }
+        assert_eq!(viscosity_term([0.3, 0.2], [0.0, 0.0], h, av), [0.0, 0.0]);
+        assert_eq!(viscosity_term([0.3, 0.2], [gamma, 0.0], h, 0.0), [0.0, 0.0]);
+        let south = viscosity_term([0.3, -0.2], [0.0, -gamma], h, av);
+        let want = av * h * (-2.0 * 0.2 * gamma) * -gamma;
+        assert_eq!(south[0], 0.0);
+        assert!((south[1] - want).abs() <= 1e-15 * want.abs() && south[1] > 0.0);
     }
 }

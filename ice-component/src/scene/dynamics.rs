@@ -110,6 +110,7 @@ pub(crate) struct RawPhysics {
     coast_slip: Option<f64>,
     coast_wall: Option<bool>,
     artificial_viscosity: Option<f64>,
+    coast_viscosity: Option<f64>,
 }
 
 /// Most lattice or output-grid nodes a scene may ask for (memory stays within a few GB).
@@ -510,7 +511,7 @@ pub(crate) fn coastline_of(
 
 /// Allowed range and unit of each numeric `[physics]` key of a dynamics scene. Physically
 /// generous bounds: a value outside is a typo or a unit mistake.
-pub const PHYSICS_RANGES: [KeyRange; 24] = [
+pub const PHYSICS_RANGES: [KeyRange; 25] = [
     ("rho_ice", 700.0, 1000.0, "kg/m³"),
     ("rho_air", 0.5, 2.0, "kg/m³"),
     ("c_air", 0.0, 0.01, ""),
@@ -535,6 +536,7 @@ pub const PHYSICS_RANGES: [KeyRange; 24] = [
     ("max_substeps", 1.0, 1e6, "sub-steps"),
     ("coast_slip", 0.0, 1.0, ""),
     ("artificial_viscosity", 0.0, 10.0, ""),
+    ("coast_viscosity", 0.0, 10.0, ""),
 ];
 
 fn physics_range(c: &Ctx<'_>, key: &str, v: f64) -> Result<f64, SceneError> {
@@ -586,7 +588,8 @@ pub(crate) fn physics(c: &Ctx<'_>, r: RawPhysics, lat_deg: f64) -> Result<DynPar
         neighbour_skin,
         cfl,
         coast_slip,
-        artificial_viscosity
+        artificial_viscosity,
+        coast_viscosity
     );
     if let Some(b) = r.subcycle {
         p.subcycle = b;
