@@ -240,7 +240,8 @@ pub fn velocity_gradient_term(vel: [f64; 2], grad: [f64; 2]) -> [f64; 4] {
 /// `sml` (m), with `av` = α_w α c (m/s; 0: none).
 ///
 /// Monaghan's viscosity acts between approaching particles as a pressure Π = −α c h̄ μ/M̄,
-/// μ ≈ h̄ V_ij·r_ij/r², whose smooth limit is a bulk viscosity, Π ≈ −α c h ∇·V/M. The mirror
+/// μ ≈ h̄ V_ij·r_ij/r², whose smooth limit is a bulk viscosity, Π ≈ −α c h ∇·V/M up to a
+/// factor of order one (which the multiplier α_w takes up). The mirror
 /// moves with the particle's normal velocity reversed, so its part of ∇·V is the trace of
 /// [`velocity_gradient_term`], D_w = −2 V·∇Γ, negative when the particle approaches the coast.
 /// Then Π_w = −α c h D_w/M, and mirrored like the stress ([`acceleration_term`]) it adds
