@@ -12,6 +12,7 @@ mod common;
 
 use common::pile_up::{self, Reference, Wind};
 use ice_component::dynamics::params::DynParams;
+use ice_component::pipeline::Dynamics;
 
 /// The reference checked against the closed form where the pack ridges: the load grows as
 /// N τ0 per metre, so the lead-closing zone holds h0 ΔS/τ0 of ice volume whatever its shape,
@@ -66,7 +67,7 @@ fn a_pack_pushed_onto_a_coast_settles_at_the_balance_of_wind_and_strength() {
 
 /// The matrix with ellipsoidal kernels (`sml_aspect_max` = 3) and the coast's share of the
 /// artificial viscosity (`coast_viscosity` = 1), two options, off by default
-/// (`docs/dynamics.md`, "Ellipsoidal kernels"). Each kernel follows the deformation, so the
+/// (`docs/dynamics.md`, "Ellipsoidal kernels" and "The coast's artificial viscosity"). Each kernel follows the deformation, so the
 /// compacted pack's kernels still reach the next row across; the mirror damps each particle's
 /// approach to the coast, so the first ice to arrive no longer outruns the free drift (1.05 ×
 /// at most; 1.22 × with ellipses alone). The kilometre against the coast is within 10 % in 8
@@ -85,6 +86,65 @@ fn the_same_matrix_with_ellipsoidal_kernels_and_the_coasts_viscosity() {
     };
     let failures = matrix(&p, &Bounds::ELLIPSES);
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// `coast_viscosity` in the force stage, on the channel's particles at seeding (rows 0.5 km
+/// from each side coast, the middle rows 3.5 km from land, beyond the kernel's 3 km): the
+/// internal accelerations with α_w = 1 and 2 minus those with α_w = 0. Moving south, toward
+/// the south coast, the rows near it are pushed north (Δa_y > 0), the middle rows and the rows
+/// leaving the north coast get exactly nothing, and the push doubles with α_w (to 1e-9: the
+/// term goes in before the division by the ice's share, so it is linear in α_w up to
+/// round-off). Moving along the channel, nothing at all (< 1e-15 m/s², against a wind's
+/// 1e-3).
+#[test]
+fn the_coasts_viscosity_damps_only_an_approach_and_scales_with_its_coefficient() {
+    let accelerations = |alpha_w: f64, vel: [f64; 2]| {
+        let p = DynParams {
+            coast_viscosity: alpha_w,
+            ..pile_up::params()
+        };
+        let mut parts = pile_up::seed(&p);
+        parts.u.iter_mut().for_each(|u| *u = vel[0]);
+        parts.v.iter_mut().for_each(|v| *v = vel[1]);
+        let mut d = Dynamics::new(p, pile_up::domain()).expect("valid parameters");
+        d.neighbours(&parts);
+        d.coast(&parts);
+        d.density(&mut parts);
+        d.velocity_gradient_and_stress(&mut parts, 10.0);
+        d.force(&parts);
+        (parts.y.clone(), d.internal_accelerations().to_vec())
+    };
+    let south = [0.0, -0.3];
+    let (y, a0) = accelerations(0.0, south);
+    let (_, a1) = accelerations(1.0, south);
+    let (_, a2) = accelerations(2.0, south);
+    let (mut pushed, mut untouched) = (0, 0);
+    for k in 0..y.len() {
+        let (dx, dy) = (a1[k][0] - a0[k][0], a1[k][1] - a0[k][1]);
+        if y[k] < 1000.0 {
+            assert!(dy > 1e-4 && dx.abs() < 1e-12 * dy, "{k}: {dx:e} {dy:e}");
+            let twice = a2[k][1] - a0[k][1];
+            assert!((twice / dy - 2.0).abs() < 1e-9, "{k}: {twice:e} vs {dy:e}");
+            pushed += 1;
+        } else if (3000.0..5000.0).contains(&y[k]) || y[k] > 7000.0 {
+            assert_eq!((a1[k], a2[k]), (a0[k], a0[k]), "{k} at y = {}", y[k]);
+            untouched += 1;
+        }
+    }
+    assert_eq!((pushed, untouched), (pile_up::NX, 3 * pile_up::NX));
+    let along = [0.3, 0.0];
+    let (_, b0) = accelerations(0.0, along);
+    let (_, b1) = accelerations(1.0, along);
+    for k in 0..y.len() {
+        for c in 0..2 {
+            assert!(
+                (b1[k][c] - b0[k][c]).abs() < 1e-15,
+                "{k}: {:?} {:?}",
+                b1[k],
+                b0[k]
+            );
+        }
+    }
 }
 
 /// What the matrix holds each case to: the profile's worst 1-km bin and beyond the first
