@@ -249,7 +249,8 @@ pub fn velocity_gradient_term(vel: [f64; 2], grad: [f64; 2]) -> [f64; 4] {
 /// coast or away from it, and far from land (∇Γ = 0): free drift is untouched.
 #[inline]
 pub fn viscosity_term(vel: [f64; 2], grad: [f64; 2], sml: f64, av: f64) -> [f64; 2] {
-    let d_w = -2.0 * (vel[0] * grad[0] + vel[1] * grad[1]);
+    let l = velocity_gradient_term(vel, grad);
+    let d_w = l[0] + l[3];
     if av > 0.0 && d_w < 0.0 {
         let c = av * sml * d_w;
         [c * grad[0], c * grad[1]]
