@@ -13,8 +13,10 @@
 //! 5. stress — VEP update with yield ([`crate::dynamics::rheology`]);
 //! 6. force — internal stress divergence ([`crate::dynamics::momentum`], with the stress the
 //!    coast holds);
-//! 7. integrate — wind, implicit water drag and Coriolis, tilt; positions; coasts and open
-//!    boundaries ([`crate::dynamics::drag`], [`crate::dynamics::boundary`]).
+//! 7. integrate — wind, implicit water drag and Coriolis, tilt; with `coast_viscosity`, the
+//!    coast's implicit damping of an approach ([`crate::dynamics::wall::viscosity_step`]);
+//!    positions; coasts and open boundaries ([`crate::dynamics::drag`],
+//!    [`crate::dynamics::boundary`]).
 //!
 //! Stages 2, 4-5 and 6 are sweeps over the pairs ([`crate::sph::sweep`]): each pair's
 //! interaction is computed once for both particles, in an order that does not depend on the
@@ -28,7 +30,7 @@ use std::time::{Duration, Instant};
 use rayon::prelude::*;
 
 use crate::dynamics::boundary::Domain;
-use crate::dynamics::drag::implicit_velocity;
+use crate::dynamics::drag::{driving_stress, implicit_velocity};
 use crate::dynamics::forcing::{DynForcing, Sample};
 use crate::dynamics::momentum::{
     Kinematics, internal_acceleration, stress_over_m2, velocity_gradient_sweep,
@@ -580,7 +582,7 @@ impl Dynamics {
     /// Stage 6: internal stress divergence.
     pub fn force(&mut self, p: &Particles) {
         let q = &self.params;
-        let av = q.artificial_viscosity * ((q.bulk_modulus + q.shear_modulus) / q.rho_ice).sqrt();
+        let av = artificial_sound_speed(q);
         internal_acceleration(
             p,
             &self.pairs,
@@ -592,19 +594,12 @@ impl Dynamics {
         if !self.land_gradient.is_empty() {
             let (share, gradient) = (&self.land_share, &self.land_gradient);
             let (sm, dens) = (&self.s_over_m2, &p.dens);
-            let av_w = q.coast_viscosity * av;
-            let (u, v, sml) = (&p.u, &p.v, &p.sml);
             self.acc
                 .par_iter_mut()
                 .with_min_len(1024)
                 .enumerate()
                 .for_each(|(k, a)| {
-                    let mut pairs = *a;
-                    if av_w > 0.0 {
-                        let w = wall::viscosity_term([u[k], v[k]], gradient[k], sml[k], av_w);
-                        pairs = [pairs[0] + w[0], pairs[1] + w[1]];
-                    }
-                    *a = wall::with_land(pairs, dens[k], sm[k], share[k], gradient[k]);
+                    *a = wall::with_land(*a, dens[k], sm[k], share[k], gradient[k]);
                 });
         }
     }
@@ -657,6 +652,14 @@ impl Dynamics {
         let params = &self.params;
         let domain = &self.domain;
         let acc = &self.acc;
+        // The coast's artificial viscosity, implicit after the other forces
+        // ([`wall::viscosity_step`]); none without the wall or with coast_viscosity = 0.
+        let av_w = if self.land_gradient.is_empty() {
+            0.0
+        } else {
+            params.coast_viscosity * artificial_sound_speed(params)
+        };
+        let (land_share, land_gradient) = (&self.land_share, &self.land_gradient);
         let pairs = &self.pairs;
         let (thickness, conc, dens, stress, sml, shapes) =
             (&p.thickness, &p.conc, &p.dens, &p.stress, &p.sml, &p.shape);
@@ -691,6 +694,17 @@ impl Dynamics {
                     let (x, y, u, v) = (&mut xs[o], &mut ys[o], &mut us[o], &mut vs[o]);
                     let f = samples[k];
                     let mut vel = implicit_velocity(params, [*u, *v], thickness[k], &f, acc[k], dt);
+                    if av_w > 0.0 {
+                        vel = wall::viscosity_step(
+                            vel,
+                            land_gradient[k],
+                            land_share[k],
+                            sml[k],
+                            av_w,
+                            driving_stress(params, thickness[k], &f),
+                            dt,
+                        );
+                    }
                     let (ex, ey) = (f.current[0] - vel[0], f.current[1] - vel[1]);
                     let dw = (ex * ex + ey * ey).sqrt();
                     let tau =
@@ -745,6 +759,13 @@ impl Dynamics {
         }
         Ok(())
     }
+}
+
+/// α c, the artificial viscosity's coefficient times the elastic wave speed
+/// c = √((K_b + G)/ρ_i), m/s ([`crate::dynamics::momentum`]).
+#[inline]
+fn artificial_sound_speed(q: &DynParams) -> f64 {
+    q.artificial_viscosity * ((q.bulk_modulus + q.shear_modulus) / q.rho_ice).sqrt()
 }
 
 /// True if every component of a forcing sample is finite.

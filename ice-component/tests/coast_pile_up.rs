@@ -11,8 +11,9 @@
 mod common;
 
 use common::pile_up::{self, Reference, Wind};
+use ice_component::dynamics::forcing::{DynForcing, Sample};
 use ice_component::dynamics::params::DynParams;
-use ice_component::pipeline::Dynamics;
+use ice_component::pipeline::{DynReport, Dynamics};
 
 /// The reference checked against the closed form where the pack ridges: the load grows as
 /// N τ0 per metre, so the lead-closing zone holds h0 ΔS/τ0 of ice volume whatever its shape,
@@ -67,14 +68,15 @@ fn a_pack_pushed_onto_a_coast_settles_at_the_balance_of_wind_and_strength() {
 
 /// The matrix with ellipsoidal kernels (`sml_aspect_max` = 3) and the coast's share of the
 /// artificial viscosity (`coast_viscosity` = 1), two options, off by default
-/// (`docs/dynamics.md`, "Ellipsoidal kernels" and "The coast's artificial viscosity"). Each kernel follows the deformation, so the
-/// compacted pack's kernels still reach the next row across; the mirror damps each particle's
-/// approach to the coast, so the first ice to arrive no longer outruns the free drift (1.05 ×
-/// at most; 1.22 × with ellipses alone). The kilometre against the coast is within 10 % in 8
-/// of the 10 cases (18.0 % at 15 m/s ramped, 10.8 % at 15 m/s sudden), beyond it within 10.8 %;
-/// the rows across differ by 4.9-26 %. So neither is the default yet. Held to the bounds it
-/// met (run on 2026-12-24), so that the next change can be judged; about 12 minutes on two
-/// cores, so not in the suite:
+/// (`docs/dynamics.md`, "Ellipsoidal kernels" and "The coast's artificial viscosity"). Each
+/// kernel follows the deformation, so the compacted pack's kernels still reach the next row
+/// across; the mirror damps each particle's approach to the coast the wind drives it onto,
+/// implicitly, so the first ice to arrive no longer outruns the free drift (1.005 × at most;
+/// 1.22 × with ellipses alone). The kilometre against the coast is within 10 % in 8 of the 10
+/// cases (16.0 % at 15 m/s ramped, 10.4 % at 25 m/s ramped), beyond it within 10.5 %; the rows
+/// across differ by 5.0-28.5 %. So neither is the default yet. Held to the bounds it met (run
+/// on 2026-12-24), so that the next change can be judged; about 12 minutes on two cores, so
+/// not in the suite:
 /// `cargo test --release -p ice-component --test coast_pile_up -- --ignored --nocapture`.
 #[test]
 #[ignore]
@@ -88,62 +90,94 @@ fn the_same_matrix_with_ellipsoidal_kernels_and_the_coasts_viscosity() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-/// `coast_viscosity` in the force stage, on the channel's particles at seeding (rows 0.5 km
-/// from each side coast, the middle rows 3.5 km from land, beyond the kernel's 3 km): the
-/// internal accelerations with α_w = 1 and 2 minus those with α_w = 0. Moving south, toward
-/// the south coast, the rows near it are pushed north (Δa_y > 0), the middle rows and the rows
-/// leaving the north coast get exactly nothing, and the push doubles with α_w (to 1e-9: the
-/// term goes in before the division by the ice's share, so it is linear in α_w up to
-/// round-off). Moving along the channel, nothing at all (< 1e-15 m/s², against a wind's
-/// 1e-3).
+/// A uniform wind, m/s.
+struct Blowing([f64; 2]);
+
+impl DynForcing for Blowing {
+    fn sample(&self, _: f64, _: f64, _: f64) -> Option<Sample> {
+        Some(Sample {
+            wind: self.0,
+            ..Sample::default()
+        })
+    }
+}
+
+/// `coast_viscosity` in the integration stage, on the channel's particles at seeding (rows
+/// 0.5 km from each side coast, the middle rows 3.5 km from land, beyond the kernel's 3 km),
+/// one sub-step of 10 s without the Coriolis force (which would turn motion along the channel
+/// toward a coast): the velocities with α_w = 1 and 2 against those with α_w = 0.
+/// - Moving south before a south wind, onto the south coast: the row near it is slowed and
+///   never turned back (0 < v_1/v_0 < 1), u is kept (to 1e-12 of the change in v), and the
+///   damping is the implicit one of a rate proportional to α_w: v_0/v_α − 1 doubles from
+///   α_w = 1 to 2 (to 1e-9). The middle rows and the row leaving the north coast get exactly
+///   nothing (bit-identical).
+/// - Moving south as fast, but with the wind along the channel (the forcing drives no ice onto
+///   the side coasts): nothing at all (bit-identical).
+/// - Moving along the channel before a wind along it: nothing at all.
+///
+/// This would catch the damping applied explicitly, with the wrong sign, to the tangential
+/// velocity, where the forcing drives no ice onto the coast, or with α instead of α_w α.
 #[test]
-fn the_coasts_viscosity_damps_only_an_approach_and_scales_with_its_coefficient() {
-    let accelerations = |alpha_w: f64, vel: [f64; 2]| {
+fn the_coasts_viscosity_damps_only_a_driven_approach_and_scales_with_its_coefficient() {
+    let velocities = |alpha_w: f64, vel: [f64; 2], wind: [f64; 2]| {
         let p = DynParams {
             coast_viscosity: alpha_w,
+            coriolis: 0.0,
             ..pile_up::params()
         };
         let mut parts = pile_up::seed(&p);
         parts.u.iter_mut().for_each(|u| *u = vel[0]);
         parts.v.iter_mut().for_each(|v| *v = vel[1]);
+        let y = parts.y.clone();
         let mut d = Dynamics::new(p, pile_up::domain()).expect("valid parameters");
+        let dt = 10.0;
         d.neighbours(&parts);
         d.coast(&parts);
         d.density(&mut parts);
-        d.velocity_gradient_and_stress(&mut parts, 10.0);
+        d.velocity_gradient_and_stress(&mut parts, dt);
         d.force(&parts);
-        (parts.y.clone(), d.internal_accelerations().to_vec())
+        d.integrate(
+            &mut parts,
+            &Blowing(wind),
+            0.0,
+            dt,
+            &mut DynReport::default(),
+        )
+        .expect("one sub-step");
+        (y, parts.u.clone(), parts.v.clone())
     };
-    let south = [0.0, -0.3];
-    let (y, a0) = accelerations(0.0, south);
-    let (_, a1) = accelerations(1.0, south);
-    let (_, a2) = accelerations(2.0, south);
-    let (mut pushed, mut untouched) = (0, 0);
+    let (south, southerly) = ([0.0, -0.3], [0.0, -10.0]);
+    let (y, u0, v0) = velocities(0.0, south, southerly);
+    let (_, u1, v1) = velocities(1.0, south, southerly);
+    let (_, u2, v2) = velocities(2.0, south, southerly);
+    let (mut damped, mut untouched) = (0, 0);
     for k in 0..y.len() {
-        let (dx, dy) = (a1[k][0] - a0[k][0], a1[k][1] - a0[k][1]);
         if y[k] < 1000.0 {
-            assert!(dy > 1e-4 && dx.abs() < 1e-12 * dy, "{k}: {dx:e} {dy:e}");
-            let twice = a2[k][1] - a0[k][1];
-            assert!((twice / dy - 2.0).abs() < 1e-9, "{k}: {twice:e} vs {dy:e}");
-            pushed += 1;
+            let r = v1[k] / v0[k];
+            assert!(
+                v0[k] < 0.0 && r > 0.0 && r < 0.999,
+                "{k}: {} {}",
+                v0[k],
+                v1[k]
+            );
+            let du = (u1[k] - u0[k]).abs().max((u2[k] - u0[k]).abs());
+            assert!(du <= 1e-12 * (v1[k] - v0[k]).abs(), "{k}: {du:e}");
+            let (g1, g2) = (v0[k] / v1[k] - 1.0, v0[k] / v2[k] - 1.0);
+            assert!((g2 / g1 - 2.0).abs() < 1e-9, "{k}: {g1:e} {g2:e}");
+            damped += 1;
         } else if (3000.0..5000.0).contains(&y[k]) || y[k] > 7000.0 {
-            assert_eq!((a1[k], a2[k]), (a0[k], a0[k]), "{k} at y = {}", y[k]);
+            assert_eq!((u1[k], v1[k]), (u0[k], v0[k]), "{k} at y = {}", y[k]);
+            assert_eq!((u2[k], v2[k]), (u0[k], v0[k]), "{k} at y = {}", y[k]);
             untouched += 1;
         }
     }
-    assert_eq!((pushed, untouched), (pile_up::NX, 3 * pile_up::NX));
-    let along = [0.3, 0.0];
-    let (_, b0) = accelerations(0.0, along);
-    let (_, b1) = accelerations(1.0, along);
-    for k in 0..y.len() {
-        for c in 0..2 {
-            assert!(
-                (b1[k][c] - b0[k][c]).abs() < 1e-15,
-                "{k}: {:?} {:?}",
-                b1[k],
-                b0[k]
-            );
-        }
+    assert_eq!((damped, untouched), (pile_up::NX, 3 * pile_up::NX));
+    let westerly = [10.0, 0.0];
+    for vel in [south, [0.3, 0.0]] {
+        let (_, a0, b0) = velocities(0.0, vel, westerly);
+        let (_, a1, b1) = velocities(1.0, vel, westerly);
+        let changed = (0..a0.len()).find(|&k| (a1[k], b1[k]) != (a0[k], b0[k]));
+        assert_eq!(changed, None, "moving {vel:?}: particle's velocity changed");
     }
 }
 
@@ -164,13 +198,14 @@ impl Bounds {
         across: 0.25,
         speed: 1.10,
     };
-    /// Ellipsoidal kernels with the coast's viscosity: measured worst 18.0 %, 10.8 %, 26.2 %
-    /// and 1.053; the fastest particle held to the bar.
+    /// Ellipsoidal kernels with the coast's viscosity: measured worst 16.0 %, 10.5 %, 28.5 %
+    /// and 1.005 (2026-12-24); a margin of about 2 points on each, the fastest particle well
+    /// inside the bar.
     const ELLIPSES: Bounds = Bounds {
-        profile: 0.19,
+        profile: 0.18,
         beyond: 0.12,
-        across: 0.27,
-        speed: 1.10,
+        across: 0.30,
+        speed: 1.03,
     };
 }
 

@@ -10,6 +10,24 @@
 use super::forcing::Sample;
 use super::params::{DynParams, WindStress};
 
+/// The force per unit area the forcing puts on ice at rest, N/m²: the wind's stress
+/// ρ_a c_a |U_a| U_a, the current's ρ_w c_w |U_w| U_w and the tilt's −ρ_i h g ∇ξ (Coriolis
+/// and the water's drag of the ice's own motion act only on moving ice). Its direction is
+/// where the forcing drives the ice, which the coast's viscosity asks for
+/// ([`super::wall::viscosity_step`]).
+#[inline]
+pub fn driving_stress(p: &DynParams, thickness: f64, forcing: &Sample) -> [f64; 2] {
+    let [wx, wy] = forcing.wind;
+    let [cx, cy] = forcing.current;
+    let ka = p.rho_air * p.c_air * (wx * wx + wy * wy).sqrt();
+    let kw = p.rho_water * p.c_water * (cx * cx + cy * cy).sqrt();
+    let tilt = p.rho_ice * thickness * p.gravity;
+    [
+        ka * wx + kw * cx - tilt * forcing.slope[0],
+        ka * wy + kw * cy - tilt * forcing.slope[1],
+    ]
+}
+
 /// New velocity of one particle after `dt` s.
 #[inline]
 pub fn implicit_velocity(

@@ -61,7 +61,7 @@ pub struct DynParams {
     /// each kernel is an ellipse that follows the deformation of its neighbourhood, its area
     /// still set by eq. 7 ([`crate::sph::shape`]). At 3 a pack pushed onto a coast keeps its
     /// rows coupled and the ice against the coast within 10 % of the balance in 8 of 10 cases,
-    /// but the first ice to arrive outruns the free drift by up to 22 % (≤ 5 % with
+    /// but the first ice to arrive outruns the free drift by up to 22 % (≤ 0.5 % with
     /// [`DynParams::coast_viscosity`] = 1, which moves other figures), and a step costs about
     /// 2.5 times as much: an option (`docs/dynamics.md`).
     pub sml_aspect_max: f64,
@@ -97,11 +97,11 @@ pub struct DynParams {
     pub artificial_viscosity: f64,
     /// The coast's share of the artificial viscosity (default 0: none), a multiplier of α:
     /// the mirror across the coast, which moves with the particle's normal velocity reversed,
-    /// adds the viscous pressure of an approach to the coast, α_w α c h D_w/M with D_w the
-    /// mirror's part of ∇·V ([`crate::dynamics::wall::viscosity_term`]). At 1, with
-    /// ellipsoidal kernels, the first ice to reach a coast no longer outruns the free drift
-    /// (≤ 1.05 × in the pile-up matrix, against 1.22 × without); with round kernels it makes
-    /// the ice against the coast thicker, so it is an option (`docs/dynamics.md`).
+    /// damps the particle's approach to land the forcing drives it onto, at the rate of
+    /// Monaghan's viscous pressure α_w α c h D_w/M with D_w the mirror's part of ∇·V, integrated
+    /// implicitly ([`crate::dynamics::wall::viscosity_step`]). At 1, with ellipsoidal kernels,
+    /// the first ice to reach a coast no longer outruns the free drift (≤ 1.005 × in the pile-up
+    /// matrix, against 1.22 × without); it is an option (`docs/dynamics.md`).
     pub coast_viscosity: f64,
 }
 

@@ -24,8 +24,8 @@
 //!   shear (a free-slip wall). (Holding the particle's whole stress instead, shear included,
 //!   was tried: it piles ice into the channel's corners, 2.3 m against 0.22 m.)
 //! - **artificial viscosity** (an option, [`crate::dynamics::params::DynParams::coast_viscosity`]):
-//!   the mirror's share of Monaghan's viscosity damps a particle's approach to the coast
-//!   ([`viscosity_term`]);
+//!   the mirror's share of Monaghan's viscosity damps a particle's approach to the coast,
+//!   implicitly ([`viscosity_step`]);
 //! - **renormalisation**: the internal acceleration, pair sum and mirror term together, is
 //!   divided by 1 − Γ_i (Ferrand et al. 2013's γ_i), so a stress that varies along the coast
 //!   is felt in full, not by the ice's share of the kernel only ([`with_land`]).
@@ -235,27 +235,74 @@ pub fn velocity_gradient_term(vel: [f64; 2], grad: [f64; 2]) -> [f64; 4] {
     [-2.0 * vel[0] * gx, 0.0, 0.0, -2.0 * vel[1] * gy]
 }
 
-/// The mirror's artificial viscosity (m/s², before the division by the ice's share) for a
-/// particle of velocity `vel` (m/s), land gradient `grad` = ∇Γ (1/m) and smoothing length
-/// `sml` (m), with `av` = α_w α c (m/s; 0: none).
+/// A particle's velocity after the mirror's artificial viscosity has acted for `dt` s
+/// (backward Euler), for velocity `vel` (m/s) after the other forces of the sub-step, land
+/// gradient `grad` = ∇Γ (1/m), ice share `share` = 1 − Γ ([`ice_share`]), smoothing length
+/// `sml` (m), `av` = α_w α c (m/s; 0: none) and the forcing's driving stress `drive` (N/m²,
+/// [`super::drag::driving_stress`]; only its direction counts).
 ///
 /// Monaghan's viscosity acts between approaching particles as a pressure Π = −α c h̄ μ/M̄,
 /// μ ≈ h̄ V_ij·r_ij/r², whose smooth limit is a bulk viscosity, Π ≈ −α c h ∇·V/M up to a
-/// factor of order one (which the multiplier α_w takes up). The mirror
-/// moves with the particle's normal velocity reversed, so its part of ∇·V is the trace of
-/// [`velocity_gradient_term`], D_w = −2 V·∇Γ, negative when the particle approaches the coast.
-/// Then Π_w = −α c h D_w/M, and mirrored like the stress ([`acceleration_term`]) it adds
-/// −Π_w M ∇Γ = α c h D_w ∇Γ, pointing out to sea. Zero when the particle moves along the
-/// coast or away from it, and far from land (∇Γ = 0): free drift is untouched.
+/// factor of order one (which the multiplier α_w takes up). The mask's coasts are cell faces:
+/// the land across an east or west face mirrors u, across a north or south face v
+/// ([`velocity_gradient_term`]), so the mirror's part of ∇·V from axis a is
+/// D_a = −2 V_a ∂Γ/∂x_a, negative when the particle approaches that land. Then
+/// Π_a = −α c h D_a/M, and mirrored like the stress ([`acceleration_term`], axis by axis) and
+/// divided by the ice's share like the rest of the internal force ([`with_land`]) it is the
+/// acceleration −k_a V_a along that axis, with the rate k_a = 2 α c h (∂Γ/∂x_a)²/(1 − Γ).
+///
+/// **Only where the forcing drives the ice onto that land**, k_a is scaled by the driving
+/// stress's share along the axis, |D_a|/|D| ([`driven_share`]), and is zero where the forcing
+/// points along the coast or off it. A particle squeezed between the pack and the coast is
+/// driven onto it; one jostling toward a side coast the wind blows along is not, and there a
+/// damping of the approach alone (the recession is free) ratchets the ice away from the coast:
+/// in the pile-up channel, damping the side coasts too left the rows across the channel
+/// 12.1 % apart at 10 m/s, against 6.7 % with the coast across the wind alone.
+///
+/// The rate is stiff: at a straight coast's face k dt reaches about 0.6 α_w α of a sub-step
+/// with round kernels and 1.1 α_w α with ellipses of aspect 3, and no time-step limit covers
+/// it (an explicit step above k dt = 1 would reverse the approach). So it is integrated
+/// implicitly, like the water drag, after the sub-step's other forces (first-order operator
+/// splitting): V_a ← V_a/(1 + k_a dt), the other component unchanged. The approach is slowed,
+/// never reversed, whatever the coefficient. Zero when the particle moves along the coast or
+/// away from it, and far from land (∇Γ = 0): free drift is untouched.
 #[inline]
-pub fn viscosity_term(vel: [f64; 2], grad: [f64; 2], sml: f64, av: f64) -> [f64; 2] {
+pub fn viscosity_step(
+    vel: [f64; 2],
+    grad: [f64; 2],
+    share: f64,
+    sml: f64,
+    av: f64,
+    drive: [f64; 2],
+    dt: f64,
+) -> [f64; 2] {
+    let mut out = vel;
+    if av <= 0.0 {
+        return out;
+    }
     let l = velocity_gradient_term(vel, grad);
-    let d_w = l[0] + l[3];
-    if av > 0.0 && d_w < 0.0 {
-        let c = av * sml * d_w;
-        [c * grad[0], c * grad[1]]
+    let norm = drive[0].hypot(drive[1]);
+    // Each axis's faces mirror that axis's velocity: D_w's share −2 V_a ∂Γ/∂x_a.
+    for (a, d_a) in [(0, l[0]), (1, l[3])] {
+        let driven = driven_share(drive[a], norm, grad[a]);
+        if d_a < 0.0 && driven > 0.0 {
+            let kdt = 2.0 * av * driven * sml * grad[a] * grad[a] / share * dt;
+            out[a] = vel[a] / (1.0 + kdt);
+        }
+    }
+    out
+}
+
+/// The share of the forcing that drives a particle onto the land across one axis's faces:
+/// |D_a|/|D| for the driving stress's component `drive_a` along that axis (of magnitude
+/// `norm`, [`super::drag::driving_stress`]) where it points toward that land (the sign of
+/// ∂Γ/∂x_a, `grad_a`); 0 where it points away from it, or either is zero.
+#[inline]
+pub fn driven_share(drive_a: f64, norm: f64, grad_a: f64) -> f64 {
+    if drive_a * grad_a > 0.0 && norm > 0.0 {
+        (drive_a.abs() / norm).min(1.0)
     } else {
-        [0.0, 0.0]
+        0.0
     }
 }
 
@@ -377,29 +424,81 @@ mod tests {
         assert_eq!(&g[1..], &[0.0, 0.0, 0.0]);
     }
 
-    /// The mirror's viscosity, for land east of the particle (∇Γ = (γ, 0)): approaching at u it
-    /// is α c h (−2 u γ) γ, out to sea and in proportion to u; moving along the coast, away from
-    /// it, or far from land (∇Γ = 0), nothing; a wall on the south side acts on v alone.
+    /// The mirror's viscosity, for land east of the particle (∇Γ = (γ, 0)), ice share s: the
+    /// normal velocity u becomes u/(1 + k dt) with k = 2 α c h γ²/s, the tangential one is
+    /// kept; for a short step the change is the explicit acceleration α c h (−2 u γ) γ/s times
+    /// dt, to first order in k dt; a huge coefficient stops the approach without reversing
+    /// it; moving along the coast, away from it, far from land (∇Γ = 0) or with α = 0, the
+    /// velocity is returned bit for bit; a south coast acts on v alone; at a corner
+    /// (∇Γ = (γ, −γ)) each face damps its own component; and the rate is the share of the
+    /// forcing that drives the ice onto the coast: none driven along or off it, half at 60°.
     #[test]
     fn the_mirror_damps_only_an_approach_to_the_coast() {
-        let (av, h, gamma) = (47.0, 900.0, 4e-4);
-        let a = viscosity_term([0.3, 0.2], [gamma, 0.0], h, av);
-        let want = av * h * (-2.0 * 0.3 * gamma) * gamma;
+        let (av, h, gamma, share, dt) = (47.0, 900.0, 4e-4, 0.6, 10.0);
+        let k = 2.0 * av * h * gamma * gamma / share;
+        // The forcing drives the ice east, onto the coast.
+        let east = [0.4, 0.0];
+        let v = viscosity_step([0.3, 0.2], [gamma, 0.0], share, h, av, east, dt);
+        let want = 0.3 / (1.0 + k * dt);
         assert!(
-            (a[0] - want).abs() <= 1e-15 * want.abs() && a[0] < 0.0,
-            "{a:?}"
+            (v[0] - want).abs() <= 1e-15 && v[0] < 0.3,
+            "{v:?} vs {want}"
         );
-        assert_eq!(a[1], 0.0);
-        let twice = viscosity_term([0.6, 0.2], [gamma, 0.0], h, av);
-        assert!((twice[0] - 2.0 * want).abs() <= 1e-15 * want.abs());
+        assert_eq!(v[1], 0.2);
+        let short = 1e-3;
+        let v = viscosity_step([0.3, 0.2], [gamma, 0.0], share, h, av, east, short);
+        let explicit = av * h * (-2.0 * 0.3 * gamma) * gamma / share;
+        let rate = (v[0] - 0.3) / short;
+        assert!(
+            (rate / explicit - 1.0).abs() < 2.0 * k * short,
+            "{rate:e} vs {explicit:e}"
+        );
+        let v = viscosity_step([0.3, 0.2], [gamma, 0.0], share, h, 1e9 * av, east, dt);
+        assert!(v[0] > 0.0 && v[0] < 1e-8, "{v:?}");
         for vel in [[0.0, 0.5], [-0.3, 0.2]] {
-            assert_eq!(viscosity_term(vel, [gamma, 0.0], h, av), [0.0, 0.0]);
+            assert_eq!(
+                viscosity_step(vel, [gamma, 0.0], share, h, av, east, dt),
+                vel
+            );
         }
-        assert_eq!(viscosity_term([0.3, 0.2], [0.0, 0.0], h, av), [0.0, 0.0]);
-        assert_eq!(viscosity_term([0.3, 0.2], [gamma, 0.0], h, 0.0), [0.0, 0.0]);
-        let south = viscosity_term([0.3, -0.2], [0.0, -gamma], h, av);
-        let want = av * h * (-2.0 * 0.2 * gamma) * -gamma;
-        assert_eq!(south[0], 0.0);
-        assert!((south[1] - want).abs() <= 1e-15 * want.abs() && south[1] > 0.0);
+        assert_eq!(
+            viscosity_step([0.3, 0.2], [0.0, 0.0], share, h, av, east, dt),
+            [0.3, 0.2]
+        );
+        assert_eq!(
+            viscosity_step([0.3, 0.2], [gamma, 0.0], share, h, 0.0, east, dt),
+            [0.3, 0.2]
+        );
+        let south = viscosity_step([0.3, -0.2], [0.0, -gamma], share, h, av, [0.0, -2.0], dt);
+        assert_eq!(south[0], 0.3);
+        assert!(
+            (south[1] - -0.2 / (1.0 + k * dt)).abs() <= 1e-15,
+            "{south:?}"
+        );
+        // A concave corner, land east and south, driven onto both: each axis's faces damp
+        // their own velocity component, each at the forcing's share along that axis.
+        let corner = viscosity_step([0.3, -0.1], [gamma, -gamma], share, h, av, [1.0, -1.0], dt);
+        let kc = k * 0.5_f64.sqrt();
+        assert!(
+            (corner[0] - 0.3 / (1.0 + kc * dt)).abs() <= 1e-15,
+            "{corner:?}"
+        );
+        assert!(
+            (corner[1] - -0.1 / (1.0 + kc * dt)).abs() <= 1e-15,
+            "{corner:?}"
+        );
+        // Approaching the east face only (moving north, away from the south face).
+        let corner = viscosity_step([0.3, 0.1], [gamma, -gamma], share, h, av, [1.0, -1.0], dt);
+        assert_eq!(corner[1], 0.1);
+        // Driven along the coast or off it, no damping; at 60° to the coast's normal, half.
+        for drive in [[0.0, 0.4], [-0.4, 0.1], [0.0, 0.0]] {
+            let v = viscosity_step([0.3, 0.2], [gamma, 0.0], share, h, av, drive, dt);
+            assert_eq!(v, [0.3, 0.2], "{drive:?}");
+        }
+        let oblique = [0.5, 0.75_f64.sqrt()];
+        let v = viscosity_step([0.3, 0.2], [gamma, 0.0], share, h, av, oblique, dt);
+        assert!((v[0] - 0.3 / (1.0 + 0.5 * k * dt)).abs() <= 1e-14, "{v:?}");
+        assert!((driven_share(oblique[0], 1.0, gamma) - 0.5).abs() < 1e-15);
+        assert_eq!(driven_share(oblique[0], 1.0, -gamma), 0.0);
     }
 }
