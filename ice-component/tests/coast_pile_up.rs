@@ -109,18 +109,20 @@ impl DynForcing for Blowing {
 /// - Moving south before a south wind, onto the south coast: the row near it is slowed and
 ///   never turned back (0 < v_1/v_0 < 1), u is kept (to 1e-12 of the change in v), and the
 ///   damping is the implicit one of a rate proportional to α_w: v_0/v_α − 1 doubles from
-///   α_w = 1 to 2 (to 1e-9). The middle rows and the row leaving the north coast get exactly
-///   nothing (bit-identical).
+///   α_w = 1 to 2 (to 1e-9), and α_w = 1 with α = 2 gives the bits of α_w = 2 with α = 1. The
+///   middle rows and the row leaving the north coast get exactly nothing (bit-identical).
 /// - Moving south as fast, but with the wind along the channel (the forcing drives no ice onto
 ///   the side coasts): nothing at all (bit-identical).
 /// - Moving along the channel before a wind along it: nothing at all.
 ///
-/// This would catch the damping applied explicitly, with the wrong sign, to the tangential
-/// velocity, where the forcing drives no ice onto the coast, or with α instead of α_w α.
+/// This would catch the damping applied explicitly, with the wrong sign, where the forcing
+/// drives no ice onto the coast, or without α_w or α (the unit test in `wall.rs` checks the
+/// tangential velocity at a coast and the rate's value).
 #[test]
 fn the_coasts_viscosity_damps_only_a_driven_approach_and_scales_with_its_coefficient() {
-    let velocities = |alpha_w: f64, vel: [f64; 2], wind: [f64; 2]| {
+    let velocities_with = |alpha: f64, alpha_w: f64, vel: [f64; 2], wind: [f64; 2]| {
         let p = DynParams {
+            artificial_viscosity: alpha,
             coast_viscosity: alpha_w,
             coriolis: 0.0,
             ..pile_up::params()
@@ -146,6 +148,8 @@ fn the_coasts_viscosity_damps_only_a_driven_approach_and_scales_with_its_coeffic
         .expect("one sub-step");
         (y, parts.u.clone(), parts.v.clone())
     };
+    let velocities =
+        |alpha_w: f64, vel: [f64; 2], wind: [f64; 2]| velocities_with(1.0, alpha_w, vel, wind);
     let (south, southerly) = ([0.0, -0.3], [0.0, -10.0]);
     let (y, u0, v0) = velocities(0.0, south, southerly);
     let (_, u1, v1) = velocities(1.0, south, southerly);
@@ -172,6 +176,13 @@ fn the_coasts_viscosity_damps_only_a_driven_approach_and_scales_with_its_coeffic
         }
     }
     assert_eq!((damped, untouched), (pile_up::NX, 3 * pile_up::NX));
+    // The rate goes with the product α_w α: α = 2, α_w = 1 gives the bits of α = 1, α_w = 2
+    // (the particles all move alike, so the pairs' own viscosity is zero either way).
+    let (_, u21, v21) = velocities_with(2.0, 1.0, south, southerly);
+    assert!(
+        u21 == u2 && v21 == v2,
+        "α = 2, α_w = 1 differs from α = 1, α_w = 2"
+    );
     let westerly = [10.0, 0.0];
     for vel in [south, [0.3, 0.0]] {
         let (_, a0, b0) = velocities(0.0, vel, westerly);

@@ -56,3 +56,53 @@ pub fn implicit_velocity(
     let det = d * d + fdt * fdt;
     [(d * r1 + fdt * r2) / det, (d * r2 - fdt * r1) / det]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The driving stress of each forcing alone, against its formula written out: the wind's
+    /// ρ_a c_a |U_a| U_a (a 3-4-5 wind), the current's ρ_w c_w |U_w| U_w, and the tilt's
+    /// −ρ_i h g ∇ξ (downhill); together their sum. The wind's share is the same whether the
+    /// model's wind stress is absolute or relative: it is the stress on ice at rest.
+    #[test]
+    fn the_driving_stress_is_the_forcing_on_ice_at_rest() {
+        let p = DynParams::default();
+        let h = 0.3;
+        let wind = Sample {
+            wind: [3.0, -4.0],
+            ..Sample::default()
+        };
+        let t = driving_stress(&p, h, &wind);
+        let ka = p.rho_air * p.c_air * 5.0;
+        assert!((t[0] - 3.0 * ka).abs() <= 1e-15 && (t[1] + 4.0 * ka).abs() <= 1e-15);
+        let current = Sample {
+            current: [0.0, -0.2],
+            ..Sample::default()
+        };
+        let t = driving_stress(&p, h, &current);
+        let kw = p.rho_water * p.c_water * 0.2;
+        assert_eq!(t[0], 0.0);
+        assert!((t[1] + 0.2 * kw).abs() <= 1e-15 && t[1] < 0.0);
+        let tilt = Sample {
+            slope: [1e-6, 0.0],
+            ..Sample::default()
+        };
+        let t = driving_stress(&p, h, &tilt);
+        let want = -p.rho_ice * h * p.gravity * 1e-6;
+        assert!((t[0] - want).abs() <= 1e-17 && t[0] < 0.0 && t[1] == 0.0);
+        let all = Sample {
+            wind: wind.wind,
+            current: current.current,
+            slope: tilt.slope,
+        };
+        let t = driving_stress(&p, h, &all);
+        assert!((t[0] - (3.0 * ka + want)).abs() <= 1e-15);
+        assert!((t[1] - (-4.0 * ka - 0.2 * kw)).abs() <= 1e-15);
+        let relative = DynParams {
+            wind_stress: WindStress::Relative,
+            ..DynParams::default()
+        };
+        assert_eq!(driving_stress(&relative, h, &all), t);
+    }
+}

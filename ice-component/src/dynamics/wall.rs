@@ -247,13 +247,13 @@ pub fn velocity_gradient_term(vel: [f64; 2], grad: [f64; 2]) -> [f64; 4] {
 /// the land across an east or west face mirrors u, across a north or south face v
 /// ([`velocity_gradient_term`]), so the mirror's part of ∇·V from axis a is
 /// D_a = −2 V_a ∂Γ/∂x_a, negative when the particle approaches that land. Then
-/// Π_a = −α c h D_a/M, and mirrored like the stress ([`acceleration_term`], axis by axis) and
+/// Π_a = −α_w α c h D_a/M, and mirrored like the stress ([`acceleration_term`], axis by axis) and
 /// divided by the ice's share like the rest of the internal force ([`with_land`]) it is the
-/// acceleration −k_a V_a along that axis, with the rate k_a = 2 α c h (∂Γ/∂x_a)²/(1 − Γ).
+/// acceleration −k_a V_a along that axis, with the rate k_a = 2 α_w α c h (∂Γ/∂x_a)²/(1 − Γ).
 ///
 /// **Only where the forcing drives the ice onto that land**, k_a is scaled by the driving
-/// stress's share along the axis, |D_a|/|D| ([`driven_share`]), and is zero where the forcing
-/// points along the coast or off it. A particle squeezed between the pack and the coast is
+/// stress τ_d's share along the axis, |τ_d,a|/|τ_d| ([`driven_share`]), and is zero where
+/// the forcing points along the coast or off it. A particle squeezed between the pack and the coast is
 /// driven onto it; one jostling toward a side coast the wind blows along is not, and there a
 /// damping of the approach alone (the recession is free) ratchets the ice away from the coast:
 /// in the pile-up channel, damping the side coasts too left the rows across the channel
@@ -294,13 +294,13 @@ pub fn viscosity_step(
 }
 
 /// The share of the forcing that drives a particle onto the land across one axis's faces:
-/// |D_a|/|D| for the driving stress's component `drive_a` along that axis (of magnitude
+/// |τ_d,a|/|τ_d| for the driving stress's component `drive_a` along that axis (of magnitude
 /// `norm`, [`super::drag::driving_stress`]) where it points toward that land (the sign of
 /// ∂Γ/∂x_a, `grad_a`); 0 where it points away from it, or either is zero.
 #[inline]
 pub fn driven_share(drive_a: f64, norm: f64, grad_a: f64) -> f64 {
     if drive_a * grad_a > 0.0 && norm > 0.0 {
-        (drive_a.abs() / norm).min(1.0)
+        drive_a.abs() / norm
     } else {
         0.0
     }
