@@ -11,7 +11,7 @@
 mod common;
 
 use common::pile_up::{self, Reference, Wind};
-use ice_component::dynamics::forcing::{DynForcing, Sample};
+use ice_component::dynamics::forcing::{Sample, Uniform};
 use ice_component::dynamics::params::DynParams;
 use ice_component::pipeline::{DynReport, Dynamics};
 
@@ -90,18 +90,6 @@ fn the_same_matrix_with_ellipsoidal_kernels_and_the_coasts_viscosity() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-/// A uniform wind, m/s.
-struct Blowing([f64; 2]);
-
-impl DynForcing for Blowing {
-    fn sample(&self, _: f64, _: f64, _: f64) -> Option<Sample> {
-        Some(Sample {
-            wind: self.0,
-            ..Sample::default()
-        })
-    }
-}
-
 /// `coast_viscosity` in the integration stage, on the channel's particles at seeding (rows
 /// 0.5 km from each side coast, the middle rows 3.5 km from land, beyond the kernel's 3 km),
 /// one sub-step of 10 s without the Coriolis force (which would turn motion along the channel
@@ -140,7 +128,10 @@ fn the_coasts_viscosity_damps_only_a_driven_approach_and_scales_with_its_coeffic
         d.force(&parts);
         d.integrate(
             &mut parts,
-            &Blowing(wind),
+            &Uniform(Sample {
+                wind,
+                ..Sample::default()
+            }),
             0.0,
             dt,
             &mut DynReport::default(),
