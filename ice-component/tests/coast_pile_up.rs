@@ -55,7 +55,9 @@ fn the_reference_matches_the_closed_form_where_the_pack_ridges() {
 ///
 /// Asserted at issue 13's bar: mass to round-off, pack length within 10 %, the thickness
 /// profile beyond the first kilometre from the coast within 10 %, no particle faster than
-/// 1.1 × the free drift at its thickness, settled speeds below 1 mm/s. **Not yet at the bar**
+/// 1.1 × the free drift at its thickness, settled speeds below 1 mm/s; and the load the ice
+/// within 2 km of the coast carries within 10 % of the wind's ([`WALL_LOAD`]: the coast takes
+/// the pack's load, so the excess below is ice held under its yield). **Not yet at the bar**
 /// (issue 13 stays open): the kilometre against the coast, too thick by 11-18 % at 15-25 m/s
 /// (5 m/s is within 2 %; at 10 m/s the worst bin, 7-8 %, is 1.5 km out), and the rows across
 /// the channel, which differ by up to 22 % (bins of 2 km hold 1-4 particles a row). These are held to two-sided regression
@@ -211,21 +213,31 @@ impl Bounds {
     };
 }
 
+/// How far the load the ice within 2 km of the coast carries may stray from the wind stress
+/// integrated over the pack upwind of it (`Comparison::wall_load`). At rest the balance is
+/// exact for the pack as a whole (water drag and Coriolis vanish, the coast takes the rest);
+/// what the comparison samples is the stress of the 30-70 particles of those 2 km at one
+/// instant, whose loads scatter by ±30 % about the mean (the disordered pack's stress), so the
+/// mean's sampling error is about ±4-5 %: 10 % is two of those. Measured on 2026-12-24 with the
+/// defaults: 0.956-1.053. A wrong wind stress, a coast that took part of the load outside the
+/// particles' stress, or a pack still moving would show here.
+const WALL_LOAD: f64 = 0.10;
+
 /// Runs the ten cases with `p`; returns what missed `b` (mass is asserted to round-off).
 fn matrix(p: &DynParams, b: &Bounds) -> Vec<String> {
     let mut failures = Vec::new();
     eprintln!(
-        "wind  arrival | pack km model/ref | profile worst (at km; model/ref sums) | beyond 1 km | particle | wall N h model/ref | across | max v/v_fd | settled mm/s"
+        "wind  arrival | pack km model/ref | profile worst (at km; model/ref sums) | beyond 1 km | particle | wall N h model/ref | wall load/ref, /strength | across | max v/v_fd | settled mm/s"
     );
     for ramped in [false, true] {
         for u in [5.0, 10.0, 15.0, 20.0, 25.0] {
             let wind = Wind { speed: u, ramped };
             let o = pile_up::run(p, wind, 2.0);
             let r = Reference::new(p, u);
-            let c = pile_up::compare(&o, &r);
+            let c = pile_up::compare(&o, &r, p);
             let arrival = if ramped { "ramped" } else { "sudden" };
             eprintln!(
-                "{u:4.0}  {arrival} | {:6.2} / {:6.2} | {:5.1} % ({:4.1} km; {:.3}/{:.3}) | {:5.1} % | {:5.1} % | {:.3} / {:.3} | {:5.1} % | {:5.2} | {:6.2}",
+                "{u:4.0}  {arrival} | {:6.2} / {:6.2} | {:5.1} % ({:4.1} km; {:.3}/{:.3}) | {:5.1} % | {:5.1} % | {:.3} / {:.3} | {:.3}, {:.3} | {:5.1} % | {:5.2} | {:6.2}",
                 c.length.0 / 1e3,
                 c.length.1 / 1e3,
                 100.0 * c.nh_error,
@@ -236,6 +248,8 @@ fn matrix(p: &DynParams, b: &Bounds) -> Vec<String> {
                 100.0 * c.particle_error,
                 c.wall_nh.0,
                 c.wall_nh.1,
+                c.wall_load,
+                c.wall_yield,
                 100.0 * c.across,
                 o.max_speed_ratio,
                 1e3 * o.settled_speed,
@@ -264,6 +278,12 @@ fn matrix(p: &DynParams, b: &Bounds) -> Vec<String> {
                         100.0 * bound
                     ));
                 }
+            }
+            if (c.wall_load - 1.0).abs() > WALL_LOAD {
+                failures.push(format!(
+                    "{tag}: the ice against the coast carries {:.3} × the wind's load",
+                    c.wall_load
+                ));
             }
             if o.max_speed_ratio > b.speed {
                 failures.push(format!(

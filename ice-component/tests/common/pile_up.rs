@@ -129,6 +129,8 @@ pub struct Reference {
     pub conc: Vec<f64>,
     /// Thickness h at each, m.
     pub thickness: Vec<f64>,
+    /// Load S = N h |σ_xx| at each, N/m: the wind stress integrated from the upwind edge.
+    pub load: Vec<f64>,
     /// Pack length, m.
     pub length: f64,
 }
@@ -172,6 +174,7 @@ impl Reference {
             xi: Vec::new(),
             conc: Vec::new(),
             thickness: Vec::new(),
+            load: Vec::new(),
             length: 0.0,
         };
         while vol < target {
@@ -182,6 +185,7 @@ impl Reference {
             r.xi.push(xi + 0.5 * dxi);
             r.conc.push(n);
             r.thickness.push(h);
+            r.load.push(s_mid);
             let step = dxi.min((target - vol) / (n * h));
             vol += n * h * step;
             s += n * tau0 * step;
@@ -193,8 +197,18 @@ impl Reference {
 
     /// (N, h) at distance `xi` from the upwind edge (the nearest sample).
     pub fn at(&self, xi: f64) -> (f64, f64) {
-        let k = ((xi - 0.5).round().max(0.0) as usize).min(self.xi.len() - 1);
+        let k = self.sample(xi);
         (self.conc[k], self.thickness[k])
+    }
+
+    /// The load S at distance `xi` from the upwind edge (the nearest sample), N/m.
+    pub fn load_at(&self, xi: f64) -> f64 {
+        self.load[self.sample(xi)]
+    }
+
+    /// The sample nearest `xi`.
+    fn sample(&self, xi: f64) -> usize {
+        ((xi - 0.5).round().max(0.0) as usize).min(self.xi.len() - 1)
     }
 }
 
@@ -267,6 +281,14 @@ pub struct Comparison {
     pub particle_error: f64,
     /// Mean N h of the particles within 2 km of the coast, model and reference, m.
     pub wall_nh: (f64, f64),
+    /// The load the particles within 2 km of the coast carry, Σ N h |σ_xx|, against the
+    /// reference's load at their positions (the wind stress integrated over the pack upwind of
+    /// each): the momentum balance at the coast.
+    pub wall_load: f64,
+    /// The same load against the confined strength those particles have,
+    /// Σ N h σ_c P* exp(−C(1 − N)): 1 where the ice against the coast is at yield, as the
+    /// reference's ridged ice is; below 1 where it ridged further than its load needs.
+    pub wall_yield: f64,
     /// Largest relative deviation of a row's mean N h from the mean across the rows, over
     /// 2-km bins along the pack (outside the edge zone).
     pub across: f64,
@@ -276,8 +298,10 @@ pub struct Comparison {
 /// plus half a seeded spacing (the area it stands for). Particles within two smoothing lengths
 /// of that edge are left out of the profile comparison: there the SPH sum of eq. 15 falls off
 /// over the kernel's width, a resolution effect at a free edge, not an error in the balance.
-pub fn compare(o: &Outcome, r: &Reference) -> Comparison {
+pub fn compare(o: &Outcome, r: &Reference, q: &DynParams) -> Comparison {
     let p = &o.parts;
+    let sc = 0.5 * (3.0 + q.friction_angle_deg.to_radians().sin()) * q.p_star;
+    let (mut load, mut load_ref, mut strength) = (0.0, 0.0, 0.0);
     let x_min = p.x.iter().copied().fold(f64::INFINITY, f64::min);
     let edge = x_min - 0.5 * D;
     let length = X_WALL - edge;
@@ -300,6 +324,9 @@ pub fn compare(o: &Outcome, r: &Reference) -> Comparison {
             wall += nh;
             wall_ref += rnh;
             wall_n += 1;
+            load -= nh * p.stress[k][0];
+            load_ref += r.load_at(xi.max(0.0));
+            strength += nh * sc * (-q.c_strength * (1.0 - p.conc[k])).exp();
         }
         if p.x[k] - x_min < 2.0 * sml {
             continue;
@@ -348,6 +375,8 @@ pub fn compare(o: &Outcome, r: &Reference) -> Comparison {
         nh_error_beyond_wall: beyond,
         particle_error,
         wall_nh: (wall / wall_n.max(1) as f64, wall_ref / wall_n.max(1) as f64),
+        wall_load: load / load_ref,
+        wall_yield: load / strength,
         across,
     }
 }
