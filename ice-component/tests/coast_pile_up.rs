@@ -57,7 +57,8 @@ fn the_reference_matches_the_closed_form_where_the_pack_ridges() {
 /// profile beyond the first kilometre from the coast within 10 %, no particle faster than
 /// 1.1 × the free drift at its thickness, settled speeds below 1 mm/s; and the load the ice
 /// within 2 km of the coast carries within 10 % of the wind's ([`WALL_LOAD`]: the coast takes
-/// the pack's load, so the excess below is ice held under its yield). **Not yet at the bar**
+/// the pack's load; the printed strength ratio says the excess below is ice holding less than
+/// the confined corner's strength). **Not yet at the bar**
 /// (issue 13 stays open): the kilometre against the coast, too thick by 11-18 % at 15-25 m/s
 /// (5 m/s is within 2 %; at 10 m/s the worst bin, 7-8 %, is 1.5 km out), and the rows across
 /// the channel, which differ by up to 22 % (bins of 2 km hold 1-4 particles a row). These are held to two-sided regression
@@ -70,7 +71,8 @@ fn a_pack_pushed_onto_a_coast_settles_at_the_balance_of_wind_and_strength() {
 
 /// The matrix with ellipsoidal kernels (`sml_aspect_max` = 3) and the coast's share of the
 /// artificial viscosity (`coast_viscosity` = 1), two options, off by default
-/// (`docs/dynamics.md`, "Ellipsoidal kernels" and "The coast's artificial viscosity"). Each
+/// (`docs/dynamics.md`, "Ellipsoidal kernels" and "The coast's artificial viscosity"), with
+/// the same checks of mass, pack length, settled speed and the coast's load. Each
 /// kernel follows the deformation, so the compacted pack's kernels still reach the next row
 /// across; the mirror damps each particle's approach to the coast the wind drives it onto,
 /// implicitly, so the first ice to arrive no longer outruns the free drift (1.005 × at most;
@@ -215,19 +217,20 @@ impl Bounds {
 
 /// How far the load the ice within 2 km of the coast carries may stray from the wind stress
 /// integrated over the pack upwind of it (`Comparison::wall_load`). At rest the balance is
-/// exact for the pack as a whole (water drag and Coriolis vanish, the coast takes the rest);
-/// what the comparison samples is the stress of the 30-70 particles of those 2 km at one
-/// instant, whose loads scatter by ±30 % about the mean (the disordered pack's stress), so the
-/// mean's sampling error is about ±4-5 %: 10 % is two of those. Measured on 2026-12-24 with the
-/// defaults: 0.956-1.053. A wrong wind stress, a coast that took part of the load outside the
-/// particles' stress, or a pack still moving would show here.
+/// exact for the pack as a whole (water drag and Coriolis vanish, the coast takes the rest).
+/// The comparison samples it with the stress of the about 16-72 particles of those 2 km at one
+/// instant, whose loads scatter (0.3-1.4 × the reference's in a probe of two cases) and are
+/// correlated over a kernel, so it is not exact there. Measured on 2026-12-24: 0.956-1.053
+/// with the defaults, 0.971-1.047 with ellipses; the bound is about twice the largest
+/// deviation. A wind stress off by a factor, or a coast that took part of the load outside
+/// the particles' stress, would fail it; so does a NaN (no particle within 2 km).
 const WALL_LOAD: f64 = 0.10;
 
 /// Runs the ten cases with `p`; returns what missed `b` (mass is asserted to round-off).
 fn matrix(p: &DynParams, b: &Bounds) -> Vec<String> {
     let mut failures = Vec::new();
     eprintln!(
-        "wind  arrival | pack km model/ref | profile worst (at km; model/ref sums) | beyond 1 km | particle | wall N h model/ref | wall load/ref, /strength | across | max v/v_fd | settled mm/s"
+        "wind  arrival | pack km model/ref | profile worst (at km; model/ref sums) | beyond 1 km | particle | wall N h model/ref | wall load/ref, /corner strength | across | max v/v_fd | settled mm/s"
     );
     for ramped in [false, true] {
         for u in [5.0, 10.0, 15.0, 20.0, 25.0] {
@@ -249,7 +252,7 @@ fn matrix(p: &DynParams, b: &Bounds) -> Vec<String> {
                 c.wall_nh.0,
                 c.wall_nh.1,
                 c.wall_load,
-                c.wall_yield,
+                c.wall_confined,
                 100.0 * c.across,
                 o.max_speed_ratio,
                 1e3 * o.settled_speed,
@@ -279,7 +282,7 @@ fn matrix(p: &DynParams, b: &Bounds) -> Vec<String> {
                     ));
                 }
             }
-            if (c.wall_load - 1.0).abs() > WALL_LOAD {
+            if c.wall_load.is_nan() || (c.wall_load - 1.0).abs() > WALL_LOAD {
                 failures.push(format!(
                     "{tag}: the ice against the coast carries {:.3} × the wind's load",
                     c.wall_load

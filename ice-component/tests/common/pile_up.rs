@@ -119,8 +119,8 @@ pub fn free_drift(p: &DynParams, wind: f64, h: f64) -> (f64, f64) {
     (u, (b / (a * u)).atan())
 }
 
-/// The analytic steady pack: `xi` distances from the upwind edge (m) with the mean thickness
-/// N h there (m), and the pack length (m).
+/// The analytic steady pack: `xi` distances from the upwind edge (m) with the concentration,
+/// thickness and load there, and the pack length (m).
 #[derive(Clone, Debug)]
 pub struct Reference {
     /// Sample points ξ from the upwind edge, m (uniform, fine).
@@ -281,20 +281,22 @@ pub struct Comparison {
     pub particle_error: f64,
     /// Mean N h of the particles within 2 km of the coast, model and reference, m.
     pub wall_nh: (f64, f64),
-    /// The load the particles within 2 km of the coast carry, Σ N h |σ_xx|, against the
-    /// reference's load at their positions (the wind stress integrated over the pack upwind of
-    /// each): the momentum balance at the coast.
+    /// The load the particles within 2 km of the coast carry, Σ −N h σ_xx (compression
+    /// positive), against the reference's load at their positions (the wind stress integrated
+    /// over the pack upwind of each): the momentum balance at the coast. NaN if no particle
+    /// is within 2 km of the coast.
     pub wall_load: f64,
     /// The same load against the confined strength those particles have,
-    /// Σ N h σ_c P* exp(−C(1 − N)): 1 where the ice against the coast is at yield, as the
-    /// reference's ridged ice is; below 1 where it ridged further than its load needs.
-    pub wall_yield: f64,
+    /// Σ N h σ_c P* exp(−C(1 − N)), the strength of the uniaxial-strain corner the reference's
+    /// ridged ice holds: 1 where the coast ice is at that corner; below 1 where it holds less
+    /// σ_xx (e.g. on the flat part of the mean-stress cap) and so is thicker for its load.
+    pub wall_confined: f64,
     /// Largest relative deviation of a row's mean N h from the mean across the rows, over
     /// 2-km bins along the pack (outside the edge zone).
     pub across: f64,
 }
 
-/// Compares the final pack of `o` with `r`. The pack's upwind edge is the westmost particle
+/// Compares the final pack of `o` with `r`, for the parameters `q` it ran with (their strength). The pack's upwind edge is the westmost particle
 /// plus half a seeded spacing (the area it stands for). Particles within two smoothing lengths
 /// of that edge are left out of the profile comparison: there the SPH sum of eq. 15 falls off
 /// over the kernel's width, a resolution effect at a free edge, not an error in the balance.
@@ -376,7 +378,7 @@ pub fn compare(o: &Outcome, r: &Reference, q: &DynParams) -> Comparison {
         particle_error,
         wall_nh: (wall / wall_n.max(1) as f64, wall_ref / wall_n.max(1) as f64),
         wall_load: load / load_ref,
-        wall_yield: load / strength,
+        wall_confined: load / strength,
         across,
     }
 }
