@@ -218,7 +218,7 @@ impl Bounds {
 /// How far the load the ice within 2 km of the coast carries may stray from the wind stress
 /// integrated over the pack upwind of it (`Comparison::wall_load`). At rest the balance is
 /// exact for the pack as a whole (water drag and Coriolis vanish, the coast takes the rest).
-/// The comparison samples it with the stress of the about 16-72 particles of those 2 km at one
+/// The comparison samples it with the stress of some 16-72 particles in those 2 km at one
 /// instant, whose loads scatter (0.3-1.4 × the reference's in a probe of two cases) and are
 /// correlated over a kernel, so it is not exact there. Measured on 2026-12-24: 0.956-1.053
 /// with the defaults, 0.971-1.047 with ellipses; the bound is about twice the largest
