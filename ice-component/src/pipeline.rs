@@ -694,7 +694,9 @@ impl Dynamics {
                     let (x, y, u, v) = (&mut xs[o], &mut ys[o], &mut us[o], &mut vs[o]);
                     let f = samples[k];
                     let mut vel = implicit_velocity(params, [*u, *v], thickness[k], &f, acc[k], dt);
-                    if av_w > 0.0 {
+                    // Nothing to damp where no land is under the kernel (most particles):
+                    // the driving stress is formed only where ∇Γ ≠ 0.
+                    if av_w > 0.0 && land_gradient[k] != [0.0, 0.0] {
                         vel = wall::viscosity_step(
                             vel,
                             land_gradient[k],

@@ -119,6 +119,18 @@ pub fn free_drift(p: &DynParams, wind: f64, h: f64) -> (f64, f64) {
     (u, (b / (a * u)).atan())
 }
 
+/// σ_c P*, Pa: the confined (uniaxial-strain) strength factor (3 + sin φ)/2 of the yield
+/// surface times P*.
+pub fn confined_factor(p: &DynParams) -> f64 {
+    0.5 * (3.0 + p.friction_angle_deg.to_radians().sin()) * p.p_star
+}
+
+/// The confined strength of ice of concentration `n` and thickness `h` (m),
+/// S_y = N h σ_c P* exp(−C(1 − N)), N/m.
+pub fn confined_strength(p: &DynParams, n: f64, h: f64) -> f64 {
+    n * h * confined_factor(p) * (-p.c_strength * (1.0 - n)).exp()
+}
+
 /// The analytic steady pack: `xi` distances from the upwind edge (m) with the concentration,
 /// thickness and load there, and the pack length (m).
 #[derive(Clone, Debug)]
@@ -143,9 +155,8 @@ impl Reference {
     /// error is far below the 10 % tolerance.
     pub fn new(p: &DynParams, u: f64) -> Reference {
         let tau0 = p.rho_air * p.c_air * u * u;
-        let sin_phi = p.friction_angle_deg.to_radians().sin();
-        let sc = 0.5 * (3.0 + sin_phi) * p.p_star;
-        let strength = |n: f64, h: f64| n * h * sc * (-p.c_strength * (1.0 - n)).exp();
+        let sc = confined_factor(p);
+        let strength = |n: f64, h: f64| confined_strength(p, n, h);
         let s_seeded = strength(N0, H0);
         let s_closed = strength(p.n_max, H0);
         // (N, h) carrying load s.
@@ -296,13 +307,13 @@ pub struct Comparison {
     pub across: f64,
 }
 
-/// Compares the final pack of `o` with `r`, for the parameters `q` it ran with (their strength). The pack's upwind edge is the westmost particle
+/// Compares the final pack of `o` with `r`, for the parameters `q` it ran with (their
+/// strength). The pack's upwind edge is the westmost particle
 /// plus half a seeded spacing (the area it stands for). Particles within two smoothing lengths
 /// of that edge are left out of the profile comparison: there the SPH sum of eq. 15 falls off
 /// over the kernel's width, a resolution effect at a free edge, not an error in the balance.
 pub fn compare(o: &Outcome, r: &Reference, q: &DynParams) -> Comparison {
     let p = &o.parts;
-    let sc = 0.5 * (3.0 + q.friction_angle_deg.to_radians().sin()) * q.p_star;
     let (mut load, mut load_ref, mut strength) = (0.0, 0.0, 0.0);
     let x_min = p.x.iter().copied().fold(f64::INFINITY, f64::min);
     let edge = x_min - 0.5 * D;
@@ -328,7 +339,7 @@ pub fn compare(o: &Outcome, r: &Reference, q: &DynParams) -> Comparison {
             wall_n += 1;
             load -= nh * p.stress[k][0];
             load_ref += r.load_at(xi.max(0.0));
-            strength += nh * sc * (-q.c_strength * (1.0 - p.conc[k])).exp();
+            strength += confined_strength(q, p.conc[k], p.thickness[k]);
         }
         if p.x[k] - x_min < 2.0 * sml {
             continue;
